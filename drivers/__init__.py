@@ -1,0 +1,1 @@
+"""Backends: the mock, the simulator and the hardware drivers behind the HAL."""

@@ -1,0 +1,27 @@
+"""Registers the mock backend, its tactile sensor and its scenes."""
+
+from __future__ import annotations
+
+from trrg_bt.hookspecs import hookimpl
+
+
+@hookimpl
+def trrg_register_backends(backends):
+    from .backend import MockBackend
+
+    backends.add("mock", MockBackend)
+
+
+@hookimpl
+def trrg_register_sensors(sensors):
+    from .tactile import MockTactileSensor
+
+    sensors.add("mock_tactile", MockTactileSensor)
+
+
+@hookimpl
+def trrg_register_scenes(scenes):
+    from .scenes import SCENES
+
+    for scene in SCENES:
+        scenes.add(scene.name, scene)

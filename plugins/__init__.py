@@ -1,0 +1,1 @@
+"""Built-in behaviours (node types) and controllers, registered as ordinary plugins."""

@@ -1,0 +1,190 @@
+"""Arm motions: straight TCP moves and wrist turns, finished when the arm has stopped there.
+
+The HAL starts a motion and returns; these nodes watch `/arm/state` until the arm stands
+still at the target, and stop the arm if they are interrupted or give up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from py_trees.common import Status
+
+from trrg_bt.hal import Pose
+from trrg_bt.params import ParamValueError, param
+
+from .base import ARM_STATE, TimedAction, arm_state, run_ends
+
+MAX_TCP_SPEED_M_S = 1.0  # UR5e tool speed with a hand attached, kept conservative
+MAX_TCP_ACCEL_M_S2 = 2.0
+MAX_WRIST_SPEED_RAD_S = math.pi  # UR5e wrist joints: 180 deg/s
+MAX_OFFSET_M = 1.0  # about the UR5e's reach
+
+
+def rotation_matrix(rotation_rad: tuple[float, float, float]) -> np.ndarray:
+    """The 3x3 rotation of a rotation vector (axis * angle), as the UR controller uses."""
+    vector = np.asarray(rotation_rad, dtype=float)
+    angle = float(np.linalg.norm(vector))
+    if angle < 1e-12:
+        return np.eye(3)
+    x, y, z = vector / angle
+    cross = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + math.sin(angle) * cross + (1.0 - math.cos(angle)) * cross @ cross
+
+
+def rotation_between_rad(a: Pose, b: Pose) -> float:
+    """The angle of the rotation that takes `a`'s orientation to `b`'s, in [0, pi]."""
+    relative = rotation_matrix(a.rotation_rad).T @ rotation_matrix(b.rotation_rad)
+    cosine = (float(np.trace(relative)) - 1.0) / 2.0
+    return math.acos(min(1.0, max(-1.0, cosine)))
+
+
+def distance_m(a: Pose, b: Pose) -> float:
+    """Straight-line distance between two TCP positions."""
+    return math.dist(a.position_m, b.position_m)
+
+
+class MoveLinear(TimedAction):
+    """Move the TCP in a straight line to an absolute pose or by a relative offset_m."""
+
+    type_name = "move_linear"
+
+    @dataclass(frozen=True)
+    class Params:
+        pose: tuple[float, float, float, float, float, float] | None = param(
+            "absolute target: x y z in m, rx ry rz rotation vector in rad (base frame)", None
+        )
+        offset_m: tuple[float, float, float] | None = param(
+            "relative target: x y z from where the TCP starts (base frame), orientation kept",
+            None,
+            range=(-MAX_OFFSET_M, MAX_OFFSET_M),
+        )
+        speed_m_s: float = param("TCP speed", 0.1, range=(0.001, MAX_TCP_SPEED_M_S))
+        accel_m_s2: float = param("TCP acceleration", 0.5, range=(0.01, MAX_TCP_ACCEL_M_S2))
+        position_tolerance_m: float = param(
+            "how close to the target position counts as there", 0.001, range=(0.0, None)
+        )
+        rotation_tolerance_rad: float = param(
+            "how close to the target orientation counts as there", 0.01, range=(0.0, None)
+        )
+        timeout_s: float = param(
+            "run time allowed to arrive before FAILURE (the arm is then stopped)",
+            10.0,
+            range=(0.0, None),
+        )
+
+        def __post_init__(self) -> None:
+            if (self.pose is None) == (self.offset_m is None):
+                raise ParamValueError("give exactly one of pose (absolute) or offset_m (relative)")
+
+    inputs = (ARM_STATE,)
+    target: Pose  # fixed when the node starts
+
+    def start(self) -> None:
+        assert self.ctx is not None
+        p = self.params
+        if p.pose is not None:
+            self.target = Pose.from_list(p.pose)
+        else:
+            here = arm_state(self).tcp_pose
+            position = tuple(h + d for h, d in zip(here.position_m, p.offset_m, strict=True))
+            self.target = Pose(position, here.rotation_rad)  # type: ignore[arg-type]
+        self.ctx.arm.move_linear(self.target, p.speed_m_s, p.accel_m_s2)
+
+    def update(self) -> Status:
+        p = self.params
+        state = arm_state(self)
+        if state.protective_stop:
+            self.feedback_message = "the arm went into a protective stop"
+            return Status.FAILURE
+        gap_m = distance_m(state.tcp_pose, self.target)
+        gap_rad = rotation_between_rad(state.tcp_pose, self.target)
+        arrived = gap_m <= p.position_tolerance_m and gap_rad <= p.rotation_tolerance_rad
+        if arrived and not state.moving:
+            self.feedback_message = f"at {_pose_text(self.target)}"
+            return Status.SUCCESS
+        where = f"{gap_m * 1000:.1f} mm and {gap_rad:.3f} rad from {_pose_text(self.target)}"
+        if self.timed_out(p.timeout_s):
+            still = "still moving" if state.moving else "stopped"
+            self.feedback_message = f"arm {still} {where} after {p.timeout_s:g} s"
+            return Status.FAILURE
+        self.feedback_message = f"moving, {where}"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        if self.ctx is not None and new_status != Status.SUCCESS and run_ends(self, new_status):
+            self.ctx.arm.stop()
+
+
+class RotateWrist(TimedAction):
+    """Turn the last wrist joint by angle_rad relative to where it is."""
+
+    type_name = "rotate_wrist"
+
+    @dataclass(frozen=True)
+    class Params:
+        angle_rad: float = param(
+            "turn relative to the current wrist angle", range=(-2 * math.pi, 2 * math.pi)
+        )
+        speed_rad_s: float = param("wrist joint speed", 0.5, range=(0.01, MAX_WRIST_SPEED_RAD_S))
+        tolerance_rad: float = param(
+            "how close to the turned orientation counts as there", 0.01, range=(0.0, None)
+        )
+        timeout_s: float = param(
+            "run time allowed to finish the turn before FAILURE (the arm is then stopped)",
+            10.0,
+            range=(0.0, None),
+        )
+
+    inputs = (ARM_STATE,)
+    start_pose: Pose  # where the TCP was when the node started
+    seen_moving: bool
+
+    def start(self) -> None:
+        assert self.ctx is not None
+        self.start_pose = arm_state(self).tcp_pose
+        self.seen_moving = False
+        self.ctx.arm.rotate_wrist(self.params.angle_rad, self.params.speed_rad_s)
+
+    def expected_turn_rad(self) -> float:
+        """The orientation change angle_rad leaves, folded into [0, pi] as a rotation angle."""
+        folded = math.fmod(abs(self.params.angle_rad), 2 * math.pi)
+        return min(folded, 2 * math.pi - folded)
+
+    def update(self) -> Status:
+        p = self.params
+        state = arm_state(self)
+        if state.protective_stop:
+            self.feedback_message = "the arm went into a protective stop"
+            return Status.FAILURE
+        self.seen_moving = self.seen_moving or state.moving
+        turned_rad = rotation_between_rad(self.start_pose, state.tcp_pose)
+        expected_rad = self.expected_turn_rad()
+        # A full turn ends where it began: only having moved tells it apart from not starting.
+        needs_motion = abs(p.angle_rad) > p.tolerance_rad and expected_rad <= p.tolerance_rad
+        done = (
+            abs(turned_rad - expected_rad) <= p.tolerance_rad
+            and not state.moving
+            and (self.seen_moving or not needs_motion)
+        )
+        if done:
+            self.feedback_message = f"wrist turned {p.angle_rad:.3f} rad"
+            return Status.SUCCESS
+        where = f"orientation changed {turned_rad:.3f} rad of {expected_rad:.3f} rad"
+        if self.timed_out(p.timeout_s):
+            self.feedback_message = f"wrist turn unfinished after {p.timeout_s:g} s: {where}"
+            return Status.FAILURE
+        self.feedback_message = f"turning wrist: {where}"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        if self.ctx is not None and new_status != Status.SUCCESS and run_ends(self, new_status):
+            self.ctx.arm.stop()
+
+
+def _pose_text(pose: Pose) -> str:
+    x, y, z = (f"{v:.3f}" for v in pose.position_m)
+    rx, ry, rz = (f"{v:.3f}" for v in pose.rotation_rad)
+    return f"({x}, {y}, {z}) m, ({rx}, {ry}, {rz}) rad"

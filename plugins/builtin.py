@@ -1,0 +1,30 @@
+"""Registers the built-in node types, through the same hook an outside plugin would use."""
+
+from __future__ import annotations
+
+from trrg_bt.hookspecs import hookimpl
+
+from .arm_moves import MoveLinear, RotateWrist
+from .grip import Grasp, Release
+from .rolling import Pivot, Roll, StopRollers
+from .tactile_events import ContactDetected, WatchShearTransient
+from .timing import Wait
+
+NODE_TYPES = (
+    Grasp,
+    Release,
+    Roll,
+    StopRollers,
+    Pivot,
+    MoveLinear,
+    RotateWrist,
+    Wait,
+    ContactDetected,
+    WatchShearTransient,
+)
+
+
+@hookimpl
+def trrg_register_nodes(nodes) -> None:
+    for node_type in NODE_TYPES:
+        nodes.add(node_type)

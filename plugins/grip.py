@@ -1,0 +1,220 @@
+"""Grasp and release: the base joints under current-limited position control (paper, Methods).
+
+A finger's grip position is its roller surface's distance from the hand's mid-plane, so the
+width between the rollers is the sum of both fingers' positions. Grip commands stay
+latched when a node ends, so a grasp keeps holding after `grasp` has succeeded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from py_trees.common import Status
+
+from trrg_bt.hal import MAX_GRIP_FORCE_N, MAX_GRIP_POSITION_M, FingerState
+from trrg_bt.params import ParamValueError, param
+
+from .base import (
+    FINGER_CHOICES,
+    HAND_STATE,
+    TimedAction,
+    finger_label,
+    finger_names,
+    hand_state,
+)
+
+MAX_WIDTH_M = 2 * MAX_GRIP_POSITION_M
+TOUCH_FORCE_N = 0.5  # a finger measuring less presses on nothing
+FULLY_CLOSED_M = 0.0005  # a finger this close to the mid-plane has closed on nothing
+
+
+def _mm(position_m: float) -> str:
+    return f"{position_m * 1000:.1f} mm"
+
+
+class Grasp(TimedAction):
+    """Close both fingers until each presses with force_n (or to width_m); rollers stay locked."""
+
+    type_name = "grasp"
+
+    @dataclass(frozen=True)
+    class Params:
+        force_n: float = param(
+            "normal force each finger presses with; with width_m, the most it may press",
+            10.0,
+            range=(0.0, MAX_GRIP_FORCE_N),
+        )
+        width_m: float | None = param(
+            "close to this width between the rollers instead of until force_n is reached",
+            None,
+            range=(0.0, MAX_WIDTH_M),
+        )
+        force_tolerance_n: float = param(
+            "how close to force_n a finger's measured force must come", 1.0, range=(0.0, None)
+        )
+        width_tolerance_m: float = param(
+            "how close to width_m the width between the rollers must come",
+            0.001,
+            range=(0.0, None),
+        )
+        timeout_s: float = param(
+            "run time allowed to establish the grasp before FAILURE", 3.0, range=(0.0, None)
+        )
+
+        def __post_init__(self) -> None:
+            if self.width_m is None and self.force_n <= self.force_tolerance_n:
+                raise ParamValueError(
+                    f"force_n ({self.force_n:g} N) must exceed force_tolerance_n"
+                    f" ({self.force_tolerance_n:g} N), or the grasp succeeds without touching"
+                )
+
+    inputs = (HAND_STATE,)
+
+    def start(self) -> None:
+        assert self.ctx is not None
+        p = self.params
+        # Force mode aims at the mid-plane: the base joint's current limit stops it at the object.
+        target_m = 0.0 if p.width_m is None else p.width_m / 2
+        state = hand_state(self)
+        for name, finger in self.ctx.hand.fingers.items():
+            finger.command_grip(target_m, p.force_n)
+            finger.command_roller_angle(state.fingers[name].roller_angle_rad)  # locked
+
+    def update(self) -> Status:
+        p = self.params
+        fingers = hand_state(self).fingers
+        if p.width_m is None:
+            problems = self._force_problems(fingers)
+        else:
+            problems = [self._width_problem(n, fingers[n]) for n in sorted(fingers)]
+            problems = [problem for problem in problems if problem]
+        if not problems:
+            self.feedback_message = self._established(fingers)
+            return Status.SUCCESS
+        if p.width_m is None and all(
+            f.grip_position_m <= FULLY_CLOSED_M and f.grip_force_n < TOUCH_FORCE_N
+            for f in fingers.values()
+        ):
+            self.feedback_message = "both fingers closed fully without touching anything"
+            return Status.FAILURE
+        if self.timed_out(p.timeout_s):
+            self.feedback_message = "; ".join(problems) + f" after {p.timeout_s:g} s"
+            return Status.FAILURE
+        self.feedback_message = "closing: " + "; ".join(problems)
+        return Status.RUNNING
+
+    def _force_problems(self, fingers: dict[str, FingerState]) -> list[str]:
+        """Why the fingers are not yet pressing with force_n; empty once they all are."""
+        p = self.params
+        pressing_wrong = {
+            name: finger.grip_force_n
+            for name, finger in sorted(fingers.items())
+            if abs(finger.grip_force_n - p.force_n) > p.force_tolerance_n
+        }
+        untouched = tuple(n for n, force_n in pressing_wrong.items() if force_n < TOUCH_FORCE_N)
+        problems = [f"no contact on {finger_label(untouched)}"] if untouched else []
+        problems += [
+            f"finger {name} presses {force_n:.1f} N, not {p.force_n:g} N"
+            f" (+-{p.force_tolerance_n:g} N)"
+            for name, force_n in pressing_wrong.items()
+            if name not in untouched
+        ]
+        return problems
+
+    def _width_problem(self, name: str, finger: FingerState) -> str:
+        """Why `finger` is not yet at its half of width_m, or '' if it is."""
+        p = self.params
+        target_m = p.width_m / 2
+        if abs(finger.grip_position_m - target_m) <= p.width_tolerance_m / 2:
+            return ""
+        blocked = (
+            " pressing at the force_n limit"
+            if finger.grip_force_n >= p.force_n - p.force_tolerance_n
+            else ""
+        )
+        return f"finger {name} at {_mm(finger.grip_position_m)}{blocked}, not {_mm(target_m)}"
+
+    def _established(self, fingers: dict[str, FingerState]) -> str:
+        width_m = sum(f.grip_position_m for f in fingers.values())
+        forces = ", ".join(f"{n} {f.grip_force_n:.1f} N" for n, f in sorted(fingers.items()))
+        return f"grasped at {_mm(width_m)} width, {forces}"
+
+
+class Release(TimedAction):
+    """Open finger A, B or both to a position (default fully open) or a width between rollers."""
+
+    type_name = "release"
+
+    @dataclass(frozen=True)
+    class Params:
+        finger: str = param("the finger to open", "both", choices=FINGER_CHOICES)
+        position_m: float | None = param(
+            "roller surface to mid-plane for each opened finger (default: fully open)",
+            None,
+            range=(0.0, MAX_GRIP_POSITION_M),
+        )
+        width_m: float | None = param(
+            "width between the rollers instead; one finger opens by what the other leaves",
+            None,
+            range=(0.0, MAX_WIDTH_M),
+        )
+        force_limit_n: float = param(
+            "base joint force limit while opening", 20.0, range=(0.0, MAX_GRIP_FORCE_N)
+        )
+        tolerance_m: float = param(
+            "how close to its target position a finger counts as open", 0.002, range=(0.0, None)
+        )
+        timeout_s: float = param("run time allowed to open before FAILURE", 3.0, range=(0.0, None))
+
+        def __post_init__(self) -> None:
+            if self.position_m is not None and self.width_m is not None:
+                raise ParamValueError("give position_m or width_m, not both")
+
+    inputs = (HAND_STATE,)
+    targets_m: dict[str, float]  # per finger, fixed when the node starts
+
+    def start(self) -> None:
+        assert self.ctx is not None
+        fingers = hand_state(self).fingers
+        self.targets_m = {}
+        for name in finger_names(self.params.finger):
+            # Release never closes: a finger already further open stays where it is.
+            target_m = max(self._target_m(name, fingers), fingers[name].grip_position_m)
+            self.targets_m[name] = target_m
+            self.ctx.hand.finger(name).command_grip(target_m, self.params.force_limit_n)
+
+    def _target_m(self, name: str, fingers: dict[str, FingerState]) -> float:
+        p = self.params
+        if p.position_m is not None:
+            return p.position_m
+        if p.width_m is None:
+            return MAX_GRIP_POSITION_M
+        if p.finger == "both":
+            return p.width_m / 2
+        other = next(n for n in fingers if n != name)
+        return min(max(p.width_m - fingers[other].grip_position_m, 0.0), MAX_GRIP_POSITION_M)
+
+    def update(self) -> Status:
+        p = self.params
+        fingers = hand_state(self).fingers
+        short = {
+            name: target_m - fingers[name].grip_position_m
+            for name, target_m in self.targets_m.items()
+            if fingers[name].grip_position_m < target_m - p.tolerance_m
+        }
+        if not short:
+            opened = ", ".join(
+                f"{n} at {_mm(fingers[n].grip_position_m)}" for n in sorted(self.targets_m)
+            )
+            self.feedback_message = f"open: {opened}"
+            return Status.SUCCESS
+        lagging = "; ".join(
+            f"finger {n} at {_mm(fingers[n].grip_position_m)},"
+            f" {_mm(gap_m)} short of {_mm(self.targets_m[n])}"
+            for n, gap_m in sorted(short.items())
+        )
+        if self.timed_out(p.timeout_s):
+            self.feedback_message = f"{lagging} after {p.timeout_s:g} s"
+            return Status.FAILURE
+        self.feedback_message = f"opening: {lagging}"
+        return Status.RUNNING

@@ -1,0 +1,1 @@
+"""Tactile signal processing: from raw roller-camera frames to `TactileFrame`s."""

@@ -1,0 +1,544 @@
+"""The mock backend: exact rolling, force limits, joint limits, the card deck, faults, arm."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from py_trees.common import Status
+
+from trrg_bt.backend import BackendOptions
+from trrg_bt.drivers.mock import Fault, MockBackend, ShearStep, TactileScript
+from trrg_bt.drivers.mock.arm import MAX_TCP_SPEED_M_S
+from trrg_bt.drivers.mock.kinematics import rotate_about_z, rotation_matrix
+from trrg_bt.drivers.mock.scenes import DECK_CLEARANCE_M, PEN_RADIUS_RANGE_M, SEPARATION_RANGE_M
+from trrg_bt.drivers.mock.tactile import MockTactileSensor
+from trrg_bt.errors import DriverFault
+from trrg_bt.hal import (
+    FINGERS,
+    MAX_GRIP_FORCE_N,
+    PIVOT_LIMIT_RAD,
+    FingerCommand,
+    HandCommand,
+    Pose,
+)
+from trrg_bt.node import Action
+from trrg_bt.testing import run_behaviour
+
+R_ROLLER_M = 0.020
+DT_S = 0.01
+
+
+# --- helpers -------------------------------------------------------------------------
+def tick(backend: MockBackend, duration_s: float, sensors=(), frames=None, dt_s: float = DT_S):
+    """A bare tick loop: read, poll sensors, write the pending command, step."""
+    for _ in range(round(duration_s / dt_s)):
+        backend.devices.hand.read()
+        for sensor in sensors:
+            frame = sensor.poll(backend.clock.now_s())
+            if frame is not None and frames is not None:
+                frames.append(frame)
+        backend.devices.hand.write()
+        backend.step(dt_s)
+
+
+def tick_until(backend: MockBackend, done, timeout_s: float, sensors=(), frames=None) -> float:
+    start_s = backend.clock.now_s()
+    while not done():
+        assert backend.clock.now_s() - start_s < timeout_s, "condition not reached in time"
+        tick(backend, DT_S, sensors, frames)
+    return backend.clock.now_s()
+
+
+def close_on(backend: MockBackend, force_n: float) -> None:
+    hand = backend.devices.hand
+    hand.read()
+    for finger in FINGERS:
+        hand.finger(finger).command_grip(0.0, force_n)
+    tick(backend, 1.0)
+
+
+def press_deck(backend: MockBackend, press_m: float = 0.004) -> None:
+    """Lower the arm until roller A presses `press_m` into the deck top."""
+    arm = backend.devices.arm
+    pose = arm.read().tcp_pose
+    x, y, z = pose.position_m
+    arm.move_linear(Pose((x, y, z - DECK_CLEARANCE_M - press_m), pose.rotation_rad), 0.1, 1.0)
+    tick(backend, 0.05)
+    tick_until(backend, lambda: not arm.read().moving, 2.0)
+
+
+def hold_is_last(backend: MockBackend) -> None:
+    """The safe stop, as the command log shows it: rollers 0, grip held, arm stopped."""
+    last = backend.hand_commands()[-1]
+    for name, command in last.fingers.items():
+        state = backend.devices.hand.state.fingers[name]
+        assert command.roller_velocity_rad_s == 0.0 and command.roller_angle_rad is None
+        assert command.grip_position_m == state.grip_position_m
+        assert command.pivot_rad == state.pivot_rad
+    assert backend.command_log[-1].device == "arm" and backend.command_log[-1].call == "stop"
+
+
+# --- registration and set-up ---------------------------------------------------------
+def test_plugin_registers_backend_sensor_and_scenes(trrg_plugins):
+    assert trrg_plugins.backends["mock"] is MockBackend
+    assert trrg_plugins.sensors["mock_tactile"] is MockTactileSensor
+    for name in ("empty", "pen", "card_deck"):
+        assert "mock" in trrg_plugins.scenes[name].builders
+    assert MockBackend.realtime is False and MockBackend.tactile_sensor == "mock_tactile"
+
+
+def test_no_scene_config_means_the_empty_scene():
+    backend = MockBackend(BackendOptions())
+    assert backend.ground_truth().scene == "empty"
+    assert backend.ground_truth().pen is None and backend.ground_truth().deck is None
+    with pytest.raises(TypeError, match="MockSceneConfig"):
+        MockBackend(BackendOptions(scene_config={"pen": 1}))
+
+
+def test_ground_truth_is_not_reachable_from_devices(mock_backend):
+    devices = mock_backend("card_deck").devices
+    reachable = [devices.clock, devices.hand, devices.arm, *devices.cameras.values()]
+    assert not any(hasattr(thing, "ground_truth") for thing in reachable)
+
+
+# --- rolling relations -----------------------------------------------------------------
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_pen_turns_by_roller_angle_times_radius_ratio(mock_backend, seed):
+    backend = mock_backend("pen", seed)
+    close_on(backend, 5.0)
+    truth = backend.ground_truth().pen
+    assert truth.held
+    radius_m = truth.radius_m
+    assert PEN_RADIUS_RANGE_M[0] <= radius_m <= PEN_RADIUS_RANGE_M[1]
+    hand = backend.devices.hand
+    start_rad, pen_start_rad = hand.A.state.roller_angle_rad, truth.angle_rad
+    for finger in FINGERS:
+        hand.finger(finger).command_roller_velocity(3.0)
+    tick(backend, 1.0)
+    rolled_rad = hand.read().fingers["A"].roller_angle_rad - start_rad
+    assert rolled_rad == pytest.approx(3.0)
+    turned_rad = backend.ground_truth().pen.angle_rad - pen_start_rad
+    assert turned_rad == pytest.approx(rolled_rad * R_ROLLER_M / radius_m, rel=1e-12)
+
+
+def test_pivoted_rollers_split_the_travel_into_turning_and_axial_motion(mock_backend):
+    backend = mock_backend("pen", 3)
+    close_on(backend, 5.0)
+    hand = backend.devices.hand
+    pivot_rad = math.radians(30.0)
+    for finger in FINGERS:
+        hand.finger(finger).command_pivot(pivot_rad)
+    tick(backend, 0.5)
+    truth = backend.ground_truth().pen
+    for finger in FINGERS:
+        hand.finger(finger).command_roller_angle(2.0)
+    tick(backend, 1.0)
+    after = backend.ground_truth().pen
+    travel_m = 2.0 * R_ROLLER_M
+    assert after.angle_rad - truth.angle_rad == pytest.approx(
+        travel_m * math.cos(pivot_rad) / truth.radius_m, rel=1e-12
+    )
+    assert after.axial_offset_m - truth.axial_offset_m == pytest.approx(
+        travel_m * math.sin(pivot_rad), rel=1e-12
+    )
+
+
+def test_card_moves_by_roller_angle_times_roller_radius(mock_backend):
+    backend = mock_backend("card_deck", 0)
+    press_deck(backend)
+    truth = backend.ground_truth()
+    assert truth.contact_force_n["A"] > 5.0 and truth.contact_force_n["B"] == 0.0
+    hand = backend.devices.hand
+    angle_rad = 0.1  # 2 mm: short of any separation distance
+    assert angle_rad * R_ROLLER_M < SEPARATION_RANGE_M[0]
+    hand.A.command_roller_angle(hand.A.state.roller_angle_rad + angle_rad)
+    tick(backend, 0.2)
+    deck = backend.ground_truth().deck
+    assert deck.drive_m == pytest.approx(angle_rad * R_ROLLER_M, rel=1e-12)
+    assert deck.phase == "sliding" and deck.cards_in_grasp == deck.stack_size
+
+
+def test_roller_in_the_air_drives_nothing(mock_backend):
+    backend = mock_backend("card_deck", 0)
+    backend.devices.hand.read()
+    backend.devices.hand.A.command_roller_velocity(5.0)
+    tick(backend, 0.5)
+    assert backend.ground_truth().deck.drive_m == 0.0
+
+
+# --- joints ----------------------------------------------------------------------------
+def test_grip_force_never_exceeds_the_commanded_limit(mock_backend):
+    backend = mock_backend("pen", 0)
+    hand = backend.devices.hand
+    hand.read()
+    forces = []
+    for limit_n in (8.0, 2.0, 12.0, 0.5):
+        for finger in FINGERS:
+            hand.finger(finger).command_grip(0.0, limit_n)
+        for _ in range(100):
+            tick(backend, DT_S)
+            force_n = hand.read().fingers["A"].grip_force_n
+            assert force_n <= limit_n + 1e-12
+            forces.append(force_n)
+        assert force_n == pytest.approx(limit_n)  # and it does reach it
+    assert max(forces) == pytest.approx(12.0)
+
+
+def test_grip_force_takes_the_lower_of_two_limits(mock_backend):
+    backend = mock_backend("pen", 0)
+    hand = backend.devices.hand
+    hand.read()
+    hand.A.command_grip(0.0, 9.0)
+    hand.B.command_grip(0.0, 3.0)
+    tick(backend, 1.5)
+    state = hand.read()
+    assert all(state.fingers[f].grip_force_n == pytest.approx(3.0) for f in FINGERS)
+
+
+def test_force_limit_is_clamped_to_the_hardware_maximum(mock_backend):
+    stiff_pen = dataclasses.replace(
+        mock_backend("pen", 0).config.pen, stiffness_n_m=1e6, radius_m=0.005
+    )
+    backend = mock_backend("pen", 0, pen=stiff_pen)
+    hand = backend.devices.hand
+    hand.read()
+    over = FingerCommand(grip_position_m=0.0, grip_force_limit_n=500.0)
+    hand.write_command(HandCommand({f: over for f in FINGERS}))  # bypasses Finger checks
+    backend.step(1.5)
+    assert hand.read().fingers["A"].grip_force_n == pytest.approx(MAX_GRIP_FORCE_N)
+
+
+def test_grip_moves_at_limited_speed_and_stops_at_the_pen(mock_backend):
+    backend = mock_backend("pen", 0)
+    hand = backend.devices.hand
+    hand.read()
+    hand.A.command_grip(0.03, 5.0)
+    tick(backend, 0.2)
+    assert hand.read().fingers["A"].grip_position_m == pytest.approx(0.08 - 0.1 * 0.2)
+    close_on(backend, 5.0)
+    pen = backend.config.pen
+    state = hand.read().fingers
+    gap_m = state["A"].grip_position_m + state["B"].grip_position_m
+    assert gap_m == pytest.approx(2 * pen.radius_m - 5.0 / pen.stiffness_n_m)
+
+
+def test_pivot_is_rate_limited_and_clamped(mock_backend):
+    backend = mock_backend("empty")
+    hand = backend.devices.hand
+    state = hand.read()
+    with pytest.raises(ValueError, match="pivot"):
+        hand.A.command_pivot(3.0)  # the HAL refuses; a raw command is clamped instead
+    command = HandCommand(
+        {
+            "A": FingerCommand(state.fingers["A"].grip_position_m, pivot_rad=3.0),
+            "B": FingerCommand(state.fingers["B"].grip_position_m, pivot_rad=-3.0),
+        }
+    )
+    hand.write_command(command)
+    backend.step(0.1)
+    assert hand.read().fingers["A"].pivot_rad == pytest.approx(0.3)
+    backend.step(1.0)
+    fingers = hand.read().fingers
+    assert fingers["A"].pivot_rad == PIVOT_LIMIT_RAD
+    assert fingers["B"].pivot_rad == -PIVOT_LIMIT_RAD
+
+
+def test_roller_modes_and_non_backdrivable_hold(mock_backend):
+    backend = mock_backend("pen", 0)
+    close_on(backend, 5.0)
+    hand = backend.devices.hand
+    hand.A.command_roller_angle(1.0)  # position mode, at most 10 rad/s
+    tick(backend, 0.05)
+    assert hand.read().fingers["A"].roller_angle_rad == pytest.approx(0.5)
+    tick(backend, 0.2)
+    assert hand.read().fingers["A"].roller_angle_rad == pytest.approx(1.0)
+    hand.A.command_roller_velocity(0.0)
+    hand.B.command_roller_velocity(4.0)  # B rolls the pen; A, commanded 0, holds
+    tick(backend, 0.5)
+    fingers = hand.read().fingers
+    assert fingers["A"].roller_angle_rad == pytest.approx(1.0)
+    assert fingers["B"].roller_angle_rad == pytest.approx(2.0)
+    assert fingers["B"].roller_velocity_rad_s == pytest.approx(4.0)
+
+
+# --- determinism -----------------------------------------------------------------------
+def deck_run(backend: MockBackend) -> list[tuple]:
+    """A fixed command sequence on the deck; everything observable, as plain tuples."""
+    sensors = [MockTactileSensor(backend, f) for f in FINGERS]
+    frames: list = []
+    press_deck(backend)
+    backend.devices.hand.A.command_roller_velocity(1.5)
+    tick(backend, 1.0, sensors, frames)
+    states = [f.__dict__ for f in backend.devices.hand.state.fingers.values()]
+    frame_values = [
+        (f.finger, f.sequence, f.capture_time_s, f.normal_force_n, f.shear_n)
+        + (f.shear_transient_n_s,)
+        for f in frames
+    ]
+    return [tuple(frame_values), repr(states), repr(backend.ground_truth())]
+
+
+def test_same_seed_same_run_different_seed_different_scene(mock_backend):
+    first, again = deck_run(mock_backend("card_deck", 7)), deck_run(mock_backend("card_deck", 7))
+    assert first == again
+    other = deck_run(mock_backend("card_deck", 8))
+    assert other != first
+    a, b = mock_backend("card_deck", 7).config, mock_backend("card_deck", 8).config
+    assert a.deck.separation_distances_m != b.deck.separation_distances_m
+    assert a.tactile.noise_seed != b.tactile.noise_seed
+    pens = {mock_backend("pen", seed).config.pen.radius_m for seed in range(5)}
+    assert len(pens) == 5
+
+
+# --- card deck -------------------------------------------------------------------------
+def roll_until_separated(backend: MockBackend, frames: list, speed_rad_s: float = 1.5) -> float:
+    sensors = [MockTactileSensor(backend, "A")]
+    press_deck(backend)
+    backend.devices.hand.A.command_roller_velocity(speed_rad_s)
+    tick_until(backend, lambda: backend.ground_truth().deck.phase == "single", 2.0, sensors, frames)
+    tick(backend, 0.3, sensors, frames)
+    return backend.ground_truth().deck.separated_at_s
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_card_stack_separates_with_a_shear_transient_leaving_one_card(mock_backend, seed):
+    backend = mock_backend("card_deck", seed)
+    frames: list = []
+    separated_s = roll_until_separated(backend, frames)
+    deck = backend.ground_truth().deck
+    assert deck.cards_in_grasp == 1 and deck.stack_size >= 2
+    before = [f for f in frames if f.capture_time_s < separated_s - 0.011]
+    after = [f for f in frames if f.capture_time_s >= separated_s - 0.011]
+    peak = max(after, key=lambda f: f.shear_transient_n_s)
+    assert peak.capture_time_s - separated_s < 0.1
+    assert peak.shear_transient_n_s > 3 * max(f.shear_transient_n_s for f in before)
+    assert peak.shear_transient_n_s > 20.0
+    mean_shear = [abs(f.shear_n[1]) / f.normal_force_n for f in (before[-1], after[-1])]
+    assert mean_shear[0] < 0.25 < 0.5 < mean_shear[1]  # low while slipping, then a jump
+
+
+def test_rolling_on_drives_the_card_out_and_drops_it(mock_backend):
+    backend = mock_backend("card_deck", 0)
+    n_cards = backend.config.deck.n_cards
+    roll_until_separated(backend, [])
+    tick_until(backend, lambda: backend.ground_truth().deck.cards_dropped == 1, 2.0)
+    deck = backend.ground_truth().deck
+    assert deck.cards_on_deck == n_cards - 1 and deck.cards_in_grasp == 0
+
+
+@pytest.mark.parametrize("separate_first, cards", [(True, 1), (False, None)])
+def test_pinch_and_lift_takes_what_is_in_the_grasp(mock_backend, separate_first, cards):
+    backend = mock_backend("card_deck", 0)
+    hand, arm = backend.devices.hand, backend.devices.arm
+    if separate_first:
+        roll_until_separated(backend, [])
+    else:  # stop early: the whole slipping stack stands between the rollers
+        press_deck(backend)
+        hand.A.command_roller_angle(0.15)
+        tick(backend, 0.3)
+        cards = backend.ground_truth().deck.stack_size
+    hand.A.command_roller_velocity(0.0)
+    close_on(backend, 5.0)
+    pose = arm.read().tcp_pose
+    x, y, z = pose.position_m
+    arm.move_linear(Pose((x, y, z + 0.05), pose.rotation_rad), 0.1, 1.0)
+    tick(backend, 1.0)
+    deck = backend.ground_truth().deck
+    assert deck.phase == "lifted" and deck.cards_held == cards
+    assert deck.cards_on_deck == backend.config.deck.n_cards - cards
+    for finger in FINGERS:
+        hand.finger(finger).command_grip(0.03, 5.0)
+    tick(backend, 0.5)
+    deck = backend.ground_truth().deck
+    assert deck.cards_held == 0 and deck.cards_dropped == cards
+
+
+# --- tactile sensor --------------------------------------------------------------------
+def test_frames_come_at_30_hz_with_latency_and_latest_frame_semantics(mock_backend):
+    backend = mock_backend("empty", 0)
+    latency_s, phase_s = backend.config.tactile.latency_s, backend.config.tactile.phase_s
+    sensor = MockTactileSensor(backend, "A")
+    published = []
+    for _ in range(300):  # 1 ms polls for 0.3 s
+        frame = sensor.poll(backend.clock.now_s())
+        if frame is not None:
+            published.append((backend.clock.now_s(), frame))
+        backend.step(0.001)
+    assert len(published) in (8, 9, 10)
+    sequences = [f.sequence for _, f in published]
+    assert sequences == list(range(sequences[0], sequences[0] + len(sequences)))
+    for now_s, frame in published:
+        assert frame.capture_time_s == pytest.approx(phase_s + frame.sequence / 30.0)
+        assert 0 <= now_s - frame.capture_time_s - latency_s < 0.001 + 1e-9
+    slow = MockTactileSensor(backend, "B")  # polled rarely: only the newest frame, once
+    frame = slow.poll(backend.clock.now_s())
+    assert frame.sequence == sequences[-1] and slow.poll(backend.clock.now_s()) is None
+
+
+def test_scripted_contact_centroid_and_shear_step(mock_backend):
+    script = TactileScript(
+        normal_force_n=lambda t: 4.0,
+        centroid_mm=lambda t: (3.0 * t, -2.0),
+        shear_offset_n=lambda t: (0.5, 0.0),
+        shear_steps=(ShearStep(1.0, (0.0, 2.0)),),
+    )
+    backend = mock_backend("empty", 0, scripts={"A": script})
+    frames: list = []
+    tick(backend, 1.5, [MockTactileSensor(backend, "A"), MockTactileSensor(backend, "B")], frames)
+    a_frames = [f for f in frames if f.finger == "A"]
+    assert all(f.contact for f in a_frames) and not any(
+        f.contact for f in frames if f.finger == "B"
+    )
+    last = a_frames[-1]
+    assert last.contact_centroid_mm == pytest.approx((3.0 * last.capture_time_s, -2.0))
+    assert last.normal_force_n == pytest.approx(4.0, abs=0.2)
+    assert last.shear_n == pytest.approx((0.5, 2.0), abs=0.1)
+    peak = max(a_frames, key=lambda f: f.shear_transient_n_s)
+    assert 1.0 <= peak.capture_time_s < 1.0 + 1 / 30.0 + 1e-9
+    assert peak.shear_transient_n_s > 20.0
+
+
+def test_contact_comes_from_the_world(mock_backend):
+    backend = mock_backend("pen", 0)
+    sensor = MockTactileSensor(backend, "A")
+    frames: list = []
+    tick(backend, 0.3, [sensor], frames)
+    assert not frames[-1].contact
+    close_on(backend, 6.0)
+    tick(backend, 0.1, [sensor], frames)
+    assert frames[-1].contact and frames[-1].normal_force_n == pytest.approx(6.0, abs=0.2)
+
+
+# --- arm -------------------------------------------------------------------------------
+def test_move_linear_respects_speed_and_acceleration(mock_backend):
+    backend = mock_backend("empty", 0)
+    arm = backend.devices.arm
+    start = arm.read().tcp_pose
+    target = Pose((0.3, 0.2, 0.3), start.rotation_rad)
+    arm.move_linear(target, speed_m_s=5.0, accel_m_s2=2.0)  # speed clamped to 1 m/s
+    speeds = []
+    while arm.read().moving:
+        backend.step(DT_S)
+        speeds.append(float(np.linalg.norm(arm.read().tcp_speed[:3])))
+        assert backend.clock.now_s() < 5.0
+    assert arm.read().tcp_pose.position_m == pytest.approx(target.position_m)
+    assert max(speeds) <= MAX_TCP_SPEED_M_S + 1e-9
+    assert speeds[0] == pytest.approx(2.0 * DT_S)
+    assert np.all(np.diff(speeds[: len(speeds) // 3]) <= 2.0 * DT_S + 1e-9)
+
+
+def test_rotate_wrist_turns_about_the_tool_z_axis_in_place(mock_backend):
+    backend = mock_backend("empty", 0)
+    arm = backend.devices.arm
+    start = arm.read().tcp_pose
+    arm.rotate_wrist(math.radians(90.0), speed_rad_s=1.0)
+    backend.step(0.5)
+    assert arm.read().moving
+    backend.step(1.5)
+    end = arm.read()
+    assert not end.moving and end.tcp_pose.position_m == pytest.approx(start.position_m)
+    expected = rotation_matrix(start.rotation_rad) @ rotate_about_z(math.radians(90.0))
+    np.testing.assert_allclose(rotation_matrix(end.tcp_pose.rotation_rad), expected, atol=1e-9)
+
+
+def test_speed_linear_then_stop_decelerates(mock_backend):
+    backend = mock_backend("empty", 0)
+    arm = backend.devices.arm
+    arm.speed_linear((0.1, 0.0, 0.0, 0.0, 0.0, 0.0), accel_m_s2=1.0)
+    backend.step(0.5)
+    assert arm.read().tcp_speed[0] == pytest.approx(0.1)
+    arm.stop(decel_m_s2=1.0)
+    backend.step(0.05)
+    assert arm.read().tcp_speed[0] == pytest.approx(0.05) and arm.read().moving
+    backend.step(0.1)
+    assert not arm.read().moving and arm.read().tcp_speed == (0.0,) * 6
+
+
+def test_servo_pose_tracks_and_unreachable_targets_are_refused(mock_backend):
+    backend = mock_backend("empty", 0)
+    arm = backend.devices.arm
+    pose = arm.read().tcp_pose
+    target = Pose((pose.position_m[0] + 0.01, *pose.position_m[1:]), pose.rotation_rad)
+    arm.servo_pose(target)
+    backend.step(0.005)
+    assert arm.read().tcp_pose.position_m[0] == pytest.approx(pose.position_m[0] + 0.005)
+    backend.step(0.01)
+    assert arm.read().tcp_pose.position_m == pytest.approx(target.position_m)
+    with pytest.raises(ValueError, match="reach"):
+        arm.move_linear(Pose((1.0, 0.0, 0.5), pose.rotation_rad), 0.1, 1.0)
+
+
+def test_pressing_too_hard_is_a_protective_stop(mock_backend):
+    backend = mock_backend("card_deck", 0)
+    arm = backend.devices.arm
+    pose = arm.read().tcp_pose
+    x, y, z = pose.position_m
+    arm.move_linear(Pose((x, y, z - 0.1), pose.rotation_rad), 0.05, 1.0)
+    with pytest.raises(DriverFault, match="protective stop.*pressed"):
+        for _ in range(300):
+            backend.step(DT_S)
+            backend.check_faults()
+    assert arm.read().protective_stop and not arm.read().moving
+
+
+def test_command_log_records_every_hand_write_and_arm_call(mock_backend):
+    backend = mock_backend("empty", 0)
+    tick(backend, 0.05)
+    backend.devices.arm.rotate_wrist(0.1, 1.0)
+    backend.devices.arm.stop()
+    hand_records = [r for r in backend.command_log if r.device == "hand"]
+    assert [r.time_s for r in hand_records] == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04])
+    assert [r.call for r in backend.arm_calls()] == ["rotate_wrist", "stop"]
+    assert backend.arm_calls("rotate_wrist")[0].args == {"angle_rad": 0.1, "speed_rad_s": 1.0}
+
+
+# --- faults through the runner ---------------------------------------------------------
+class SpinBothRollers(Action):
+    """Closes on the pen and rolls it forever: a run only a fault can end."""
+
+    type_name = "test_spin_both_rollers"
+
+    def update(self) -> Status:
+        for finger in FINGERS:
+            self.ctx.hand.finger(finger).command_grip(0.0, 4.0)
+            self.ctx.hand.finger(finger).command_roller_velocity(2.0)
+        return Status.RUNNING
+
+
+@pytest.mark.parametrize(
+    "fault, message",
+    [
+        (Fault("servo_error", 0.3, "A"), "finger A base servo: overload error at t=0.30 s"),
+        (Fault("lost_packet", 0.9, "B"), "finger B motor board: lost packet"),
+        (Fault("camera_stall", 0.25, "B"), "finger B tactile camera: stalled"),
+        (Fault("protective_stop", 0.5), "arm: protective stop (injected) at t=0.50 s"),
+    ],
+    ids=lambda value: getattr(value, "kind", ""),
+)
+def test_each_fault_ends_the_run_with_a_safe_stop(mock_backend, trrg_plugins, fault, message):
+    backend = mock_backend("pen", 0, faults=(fault,))
+    result, blackboard = run_behaviour(SpinBothRollers("spin"), backend, plugins=trrg_plugins)
+    assert result.outcome == "fault" and result.exit_code == 3
+    assert message in result.message
+    detect_s = 0.1 if fault.kind == "camera_stall" else 0.0
+    assert result.sim_time_s == pytest.approx(fault.time_s + detect_s, abs=0.011)
+    hold_is_last(backend)
+    before_stop = backend.hand_commands()[-2].fingers["A"]
+    assert before_stop.roller_velocity_rad_s == 2.0 and before_stop.grip_position_m == 0.0
+    assert backend.hand_commands()[-1].fingers["A"].grip_position_m > 0.0
+    if fault.kind == "camera_stall":
+        frame = blackboard["/tactile/B"]
+        assert frame.capture_time_s < fault.time_s <= frame.capture_time_s + 1 / 30.0
+        assert blackboard["/tactile/A"].capture_time_s > fault.time_s
+    if fault.kind == "protective_stop":
+        assert backend.devices.arm.read().protective_stop
+
+
+def test_unknown_fault_kind_is_refused_with_a_suggestion():
+    with pytest.raises(ValueError, match="did you mean 'camera_stall'"):
+        Fault("camera_stal", 1.0, "A")
+    with pytest.raises(ValueError, match="needs finger"):
+        Fault("servo_error", 1.0)

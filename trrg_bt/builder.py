@@ -1,0 +1,148 @@
+"""Turn a validated Document into py_trees behaviours, resolving keys and subtrees.
+
+Keys: `{/abs}` is global; `{key}` in the main tree is `/key`; in a subtree instance it
+is private to that instance (`/<instance path>/key`) unless a port remaps it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import py_trees
+
+from trrg_bt.blackboard import Ref
+from trrg_bt.built_tree import BuiltTree, TreeNode
+from trrg_bt.errors import TreeError, TreeErrors
+from trrg_bt.loader import Catalogue, Document, KeyRef, NodeSpec, absolute_key
+from trrg_bt.node import Action
+from trrg_bt.params import ParamValueError, coerce
+
+
+@dataclass
+class Scope:
+    prefix: str
+    remap: dict[str, str] = field(default_factory=dict)
+
+    def resolve(self, key: str) -> str:
+        if key.startswith("/"):
+            return key
+        return self.remap.get(key, self.prefix + key)
+
+
+def build(
+    document: Document, catalogue: Catalogue, overrides: Mapping[str, Any] | None = None
+) -> BuiltTree:
+    """Build the document's main tree.
+
+    Args:
+        overrides: blackboard values from `--set key=value`, keys as in the main tree.
+
+    Raises:
+        TreeErrors: a node could not be constructed, or a bound value is invalid.
+    """
+    builder = _Builder(document, catalogue)
+    builder.initial.update(document.blackboard)
+    root_spec = document.trees[document.main].root
+    root = builder.node(root_spec, Scope("/"), root_spec.path, depth=0)
+    for key, value in (overrides or {}).items():
+        builder.initial[absolute_key(key)] = value
+    builder.check_bound_values()
+    if builder.errors:
+        raise TreeErrors(builder.errors)
+    return BuiltTree(
+        root=root,
+        nodes=builder.nodes,
+        initial_blackboard=builder.initial,
+        scene=document.scene,
+        source=document.path,
+    )
+
+
+class _Builder:
+    def __init__(self, document: Document, catalogue: Catalogue):
+        self.document = document
+        self.catalogue = catalogue
+        self.nodes: list[TreeNode] = []
+        self.initial: dict[str, Any] = {}
+        self.errors: list[TreeError] = []
+        self._leaves: list[tuple[Action, NodeSpec]] = []
+
+    def node(
+        self, spec: NodeSpec, scope: Scope, path: str, depth: int
+    ) -> py_trees.behaviour.Behaviour:
+        if spec.kind == "subtree":
+            return self._subtree(spec, scope, path, depth)
+        slot = len(self.nodes)
+        self.nodes.append(None)  # type: ignore[arg-type]  # filled below, keeps pre-order
+        if spec.kind == "action":
+            behaviour = self._leaf(spec, scope, path)
+        else:
+            children = [
+                self.node(child, scope, _rebase(child.path, spec.path, path), depth + 1)
+                for child in spec.children
+            ]
+            control = self.catalogue.controls[spec.type_name]
+            params = control.Params(**spec.params)
+            behaviour = control.build(spec.name, params, children)
+        self.nodes[slot] = TreeNode(path, depth, spec.type_name, behaviour)
+        return behaviour
+
+    def _leaf(self, spec: NodeSpec, scope: Scope, path: str) -> py_trees.behaviour.Behaviour:
+        cls = self.catalogue.leaves[spec.type_name]
+        params = {
+            k: Ref(scope.resolve(v.key)) if isinstance(v, KeyRef) else v
+            for k, v in spec.params.items()
+        }
+        ports = {
+            p.name: scope.resolve(p.default_key or p.name) for p in (*cls.inputs, *cls.outputs)
+        }
+        ports.update({k: scope.resolve(v.key) for k, v in spec.ports.items()})
+        try:
+            behaviour = cls(name=spec.name, path=path, params=params, ports=ports)
+        except (TypeError, ValueError) as error:
+            self.errors.append(TreeError(spec.loc, f"invalid '{spec.type_name}': {error}", path))
+            return py_trees.behaviours.Failure(name=spec.name)
+        self._leaves.append((behaviour, spec))
+        return behaviour
+
+    def _subtree(
+        self, spec: NodeSpec, scope: Scope, path: str, depth: int
+    ) -> py_trees.behaviour.Behaviour:
+        tree = self.document.trees[spec.subtree_id]
+        inner = Scope("/" + path + "/")
+        for port, value in spec.subtree_ports.items():
+            if isinstance(value, KeyRef):
+                inner.remap[port] = scope.resolve(value.key)
+            else:
+                self.initial[inner.resolve(port)] = value
+        root = _named(tree.root, spec.name)
+        return self.node(root, inner, path, depth)
+
+    def check_bound_values(self) -> None:
+        """Values known before the run (defaults, --set, port literals) must fit their params."""
+        for behaviour, spec in self._leaves:
+            specs = {s.name: s for s in behaviour.param_specs()}
+            for name, ref in behaviour._bound.items():
+                if ref.key not in self.initial:
+                    continue
+                try:
+                    coerce(specs[name], self.initial[ref.key])
+                except ParamValueError as error:
+                    self.errors.append(
+                        TreeError(spec.loc, f"value of {ref} does not fit: {error}", behaviour.path)
+                    )
+
+
+def _rebase(child_path: str, old_parent: str, new_parent: str) -> str:
+    """A child's path under its parent's new path (subtree instances move paths)."""
+    return new_parent + child_path[len(old_parent) :]
+
+
+def _named(spec: NodeSpec, name: str) -> NodeSpec:
+    """`spec` with a different name: a subtree's root takes the subtree node's name."""
+    if spec.name == name:
+        return spec
+    copy = NodeSpec(**{**spec.__dict__, "name": name})
+    return copy

@@ -1,0 +1,43 @@
+"""A tree ready to tick: the py_trees root plus every node's readable path."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import py_trees
+
+
+@dataclass(frozen=True)
+class TreeNode:
+    """One node of a built tree, in pre-order."""
+
+    path: str  # e.g. "pick/parallel/roll"
+    depth: int
+    type_name: str
+    behaviour: py_trees.behaviour.Behaviour
+
+
+@dataclass
+class BuiltTree:
+    root: py_trees.behaviour.Behaviour
+    nodes: list[TreeNode]
+    initial_blackboard: dict[str, Any] = field(default_factory=dict)
+    scene: str | None = None
+    source: str = ""
+
+    def path_of(self, behaviour: py_trees.behaviour.Behaviour) -> str:
+        return self._paths()[id(behaviour)]
+
+    def _paths(self) -> dict[int, str]:
+        cached = self.__dict__.get("_path_cache")
+        if cached is None:
+            cached = {id(n.behaviour): n.path for n in self.nodes}
+            self.__dict__["_path_cache"] = cached
+        return cached
+
+    def node(self, path: str) -> TreeNode:
+        for node in self.nodes:
+            if node.path == path:
+                return node
+        raise KeyError(path)

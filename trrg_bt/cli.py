@@ -1,0 +1,229 @@
+"""Command-line entry points: trrg-run, trrg-validate, trrg-nodes, trrg-tree.
+
+Bad input exits 2 with a message and no traceback; run outcomes map to exit codes
+0 (success), 1 (tree failure) and 3 (fault, timeout or aborted).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from trrg_bt.errors import TreeError, TreeErrors, UsageError
+from trrg_bt.runner import EXIT_BAD_INPUT, EXIT_FAULT
+
+DEBUG_ENV = "TRRG_BT_DEBUG"  # set to 1 to see tracebacks of unexpected errors
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # exit 2 with one clear line
+        self.print_usage(sys.stderr)
+        raise UsageError(message)
+
+
+def _guarded(main: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
+    """Turn bad input into exit 2 and unexpected errors into exit 3, without tracebacks."""
+
+    def wrapper(argv: Sequence[str] | None = None) -> int:
+        try:
+            return main(argv)
+        except TreeErrors as errors:
+            for error in errors.errors:
+                print(error, file=sys.stderr)
+            count = len(errors.errors)
+            print(f"{count} error{'s' if count != 1 else ''}; nothing was run", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except UsageError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            return EXIT_FAULT
+        except Exception as error:
+            if os.environ.get(DEBUG_ENV):
+                raise
+            print(f"error: {type(error).__name__}: {error}", file=sys.stderr)
+            print(f"(set {DEBUG_ENV}=1 for a traceback)", file=sys.stderr)
+            return EXIT_FAULT
+
+    def entry(argv: Sequence[str] | None = None) -> int:
+        code = wrapper(argv)
+        if argv is None:
+            sys.exit(code)
+        return code
+
+    return entry
+
+
+def parse_set(items: Sequence[str]) -> dict[str, Any]:
+    """`key=value` pairs; values are read as YAML (numbers, lists, true/false)."""
+    values: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"--set expects key=value, got '{item}'")
+        try:
+            values[key.strip()] = yaml.safe_load(text) if text.strip() else ""
+        except yaml.YAMLError:
+            raise UsageError(f"--set {key}: cannot read value '{text}'") from None
+    return values
+
+
+def _existing_file(text: str) -> Path:
+    path = Path(text)
+    if not path.is_file():
+        raise UsageError(f"tree file '{text}' not found")
+    return path
+
+
+# --- trrg-run ------------------------------------------------------------------------
+@_guarded
+def run_main(argv: Sequence[str] | None = None) -> int:
+    from trrg_bt import display
+    from trrg_bt.launch import LaunchOptions, default_backend, launch
+    from trrg_bt.plugin_manager import load_plugins
+
+    parser = _Parser(prog="trrg-run", description="Run a YAML behaviour tree.")
+    parser.add_argument("tree", help="tree file (YAML)")
+    parser.add_argument("--backend", help="sim (default when installed), mock or hardware")
+    parser.add_argument("--scene", help="scene to set up (default: the tree file's 'scene')")
+    parser.add_argument("--seed", type=int, default=0, help="randomisation seed (default 0)")
+    parser.add_argument("--rate-hz", type=float, default=100.0, help="tick rate (default 100)")
+    parser.add_argument("--timeout-s", type=float, help="stop the run after this much run time")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set a blackboard value (repeatable)",
+    )
+    parser.add_argument("--record", metavar="FILE.rrd", help="write a rerun recording")
+    parser.add_argument(
+        "--record-key",
+        action="append",
+        default=[],
+        metavar="KEY",
+        help="blackboard key to record (repeatable)",
+    )
+    parser.add_argument(
+        "--quiet", action="store_true", help="one-line progress instead of the tree"
+    )
+    args = parser.parse_args(argv)
+    if args.rate_hz <= 0:
+        raise UsageError("--rate-hz must be positive")
+    if args.timeout_s is not None and args.timeout_s <= 0:
+        raise UsageError("--timeout-s must be positive")
+    plugins = load_plugins()
+    options = LaunchOptions(
+        tree=_existing_file(args.tree),
+        backend=args.backend,
+        scene=args.scene,
+        seed=args.seed,
+        rate_hz=args.rate_hz,
+        timeout_s=args.timeout_s,
+        sets=parse_set(args.set),
+    )
+    view = display.ProgressLine(sys.stdout) if args.quiet else display.LiveTreeView(sys.stdout)
+    observers: list[Any] = [view]
+    if args.record:
+        from trrg_bt.recorder import RerunRecorder
+
+        observers.append(RerunRecorder(args.record, blackboard_keys=args.record_key))
+    backend_name = args.backend or default_backend(plugins)
+    print(f"trrg-run {args.tree} on backend '{backend_name}', seed {args.seed}", flush=True)
+    summary = _SummaryCapture()
+    result = launch(options, [*observers, summary], plugins)
+    print(display.format_summary(result, summary.run), flush=True)
+    if args.record:
+        print(f"recording written to {args.record}")
+    return result.exit_code
+
+
+class _SummaryCapture:
+    """Keeps the finished run so the summary can describe it."""
+
+    run = None
+
+    def on_start(self, run) -> None:
+        self.run = run
+
+    def on_tick(self, run) -> None:
+        pass
+
+    def on_end(self, run, result) -> None:
+        self.run = run
+
+
+# --- trrg-validate -------------------------------------------------------------------
+@_guarded
+def validate_main(argv: Sequence[str] | None = None) -> int:
+    from trrg_bt.launch import load_tree
+    from trrg_bt.plugin_manager import load_plugins
+
+    parser = _Parser(prog="trrg-validate", description="Check tree files without running them.")
+    parser.add_argument("trees", nargs="+", help="tree files")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = parser.parse_args(argv)
+    plugins = load_plugins()
+    sets = parse_set(args.set)
+    problems: list[TreeError] = []
+    for name in args.trees:
+        try:
+            tree = load_tree(_existing_file(name), plugins, sets)
+            print(f"{name}: ok ({len(tree.nodes)} nodes)")
+        except TreeErrors as errors:
+            problems += errors.errors
+        except UsageError as error:
+            problems.append(TreeError(None, str(error)))
+    if problems:
+        raise TreeErrors(problems)
+    return 0
+
+
+# --- trrg-nodes ----------------------------------------------------------------------
+@_guarded
+def nodes_main(argv: Sequence[str] | None = None) -> int:
+    from trrg_bt.launch import catalogue
+    from trrg_bt.node_docs import describe_node, node_table, plugin_table
+    from trrg_bt.plugin_manager import load_plugins
+    from trrg_bt.schema import tree_schema
+
+    parser = _Parser(prog="trrg-nodes", description="List node types and what plugins provide.")
+    parser.add_argument("type", nargs="?", help="show one node type in detail")
+    parser.add_argument("--json-schema", action="store_true", help="print the tree JSON Schema")
+    args = parser.parse_args(argv)
+    plugins = load_plugins()
+    nodes = catalogue(plugins)
+    if args.json_schema:
+        print(json.dumps(tree_schema(nodes), indent=2))
+    elif args.type:
+        print(describe_node(args.type, nodes, plugins))
+    else:
+        print(node_table(nodes, plugins))
+        print()
+        print(plugin_table(plugins))
+    return 0
+
+
+# --- trrg-tree -----------------------------------------------------------------------
+@_guarded
+def tree_main(argv: Sequence[str] | None = None) -> int:
+    from trrg_bt import display
+    from trrg_bt.launch import load_tree
+    from trrg_bt.plugin_manager import load_plugins
+
+    parser = _Parser(prog="trrg-tree", description="Print a tree file's tree.")
+    parser.add_argument("tree", help="tree file")
+    parser.add_argument("--dot", action="store_true", help="Graphviz DOT instead of text")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = parser.parse_args(argv)
+    tree = load_tree(_existing_file(args.tree), load_plugins(), parse_set(args.set))
+    print(display.render_dot(tree) if args.dot else display.render_tree(tree))
+    return 0

@@ -1,0 +1,201 @@
+"""Decorators. Time-based ones use the run's clock, so simulated runs are repeatable."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import py_trees
+from py_trees.common import OneShotPolicy, Status
+
+from trrg_bt.context import RunContext
+from trrg_bt.control import ControlType
+from trrg_bt.params import param
+
+
+class _ClockDecorator(py_trees.decorators.Decorator):
+    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, duration_s: float):
+        super().__init__(name=name, child=child)
+        self.duration_s = duration_s
+        self.clock = None
+        self.started_s = 0.0
+
+    def setup(self, **kwargs: Any) -> None:
+        context = kwargs.get("context")
+        if not isinstance(context, RunContext):
+            raise TypeError(f"{self.name}: setup needs context=RunContext")
+        self.clock = context.clock
+
+    def initialise(self) -> None:
+        self.started_s = self.clock.now_s()
+
+    def elapsed_s(self) -> float:
+        return self.clock.now_s() - self.started_s
+
+
+class Timeout(_ClockDecorator):
+    """FAILURE if the child is still running after `duration_s` of run time."""
+
+    def update(self) -> Status:
+        if self.decorated.status in (Status.SUCCESS, Status.FAILURE):
+            self.feedback_message = self.decorated.feedback_message
+            return self.decorated.status
+        if self.elapsed_s() >= self.duration_s - 1e-9:
+            self.feedback_message = f"timed out after {self.duration_s:g} s"
+            return Status.FAILURE
+        return Status.RUNNING
+
+
+class Delay(_ClockDecorator):
+    """Wait `duration_s`, then run the child and return its status."""
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        if self.status != Status.RUNNING:
+            self.initialise()
+        if self.elapsed_s() < self.duration_s - 1e-9:
+            self.status = Status.RUNNING
+            self.feedback_message = f"waiting {self.duration_s - self.elapsed_s():.3f} s"
+            yield self
+            return
+        yield from super().tick()
+
+    def update(self) -> Status:
+        self.feedback_message = self.decorated.feedback_message
+        return self.decorated.status
+
+
+class StatusToBlackboard(py_trees.decorators.Decorator):
+    """Pass the child's status through and write its name to a blackboard key."""
+
+    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, key: str):
+        super().__init__(name=name, child=child)
+        self.key = key
+        self.blackboard = None
+
+    def setup(self, **kwargs: Any) -> None:
+        self.blackboard = kwargs["context"].blackboard
+
+    def update(self) -> Status:
+        self.blackboard.set(self.key, self.decorated.status.name)
+        return self.decorated.status
+
+
+@dataclass(frozen=True)
+class NoParams:
+    pass
+
+
+@dataclass(frozen=True)
+class DurationParams:
+    duration_s: float = param("run time allowed or waited", range=(0.0, None))
+
+
+@dataclass(frozen=True)
+class RetryParams:
+    num_failures: int = param("failures tolerated before failing", 3, range=(1, None))
+
+
+@dataclass(frozen=True)
+class RepeatParams:
+    num_success: int = param("successes needed; -1 repeats for ever", -1, range=(-1, None))
+
+
+@dataclass(frozen=True)
+class OneShotParams:
+    policy: str = param(
+        "latch the first success only, or the first result either way",
+        "on_success",
+        choices=("on_success", "on_completion"),
+    )
+
+
+@dataclass(frozen=True)
+class WaitForStatusParams:
+    status: str = param(
+        "the child status to wait for", "SUCCESS", choices=("SUCCESS", "FAILURE", "RUNNING")
+    )
+
+
+@dataclass(frozen=True)
+class StatusKeyParams:
+    key: str = param("blackboard key (absolute, e.g. /grasp_status) to write the status to")
+
+
+def _wrap(cls):
+    return lambda name, params, children: cls(name=name, child=children[0])
+
+
+def _simple(type_name: str, doc: str, cls) -> ControlType:
+    return ControlType(type_name, "decorator", doc, NoParams, _wrap(cls))
+
+
+_pd = py_trees.decorators
+
+TYPES = (
+    ControlType(
+        "timeout",
+        "decorator",
+        "fail the child if it runs longer than duration_s",
+        DurationParams,
+        lambda n, p, c: Timeout(n, c[0], p.duration_s),
+    ),
+    ControlType(
+        "delay",
+        "decorator",
+        "wait duration_s before starting the child",
+        DurationParams,
+        lambda n, p, c: Delay(n, c[0], p.duration_s),
+    ),
+    ControlType(
+        "retry",
+        "decorator",
+        "run the child again after a failure, up to num_failures",
+        RetryParams,
+        lambda n, p, c: _pd.Retry(n, c[0], num_failures=p.num_failures),
+    ),
+    ControlType(
+        "repeat",
+        "decorator",
+        "run the child again after each success",
+        RepeatParams,
+        lambda n, p, c: _pd.Repeat(n, c[0], num_success=p.num_success),
+    ),
+    ControlType(
+        "one_shot",
+        "decorator",
+        "run the child to completion once, then keep that result",
+        OneShotParams,
+        lambda n, p, c: _pd.OneShot(
+            n,
+            c[0],
+            policy=OneShotPolicy.ON_SUCCESSFUL_COMPLETION
+            if p.policy == "on_success"
+            else OneShotPolicy.ON_COMPLETION,
+        ),
+    ),
+    ControlType(
+        "wait_for_status",
+        "decorator",
+        "RUNNING until the child returns the given status",
+        WaitForStatusParams,
+        lambda n, p, c: _pd.Condition(n, c[0], status=Status[p.status]),
+    ),
+    ControlType(
+        "status_to_blackboard",
+        "decorator",
+        "write the child's status to a blackboard key",
+        StatusKeyParams,
+        lambda n, p, c: StatusToBlackboard(n, c[0], p.key),
+    ),
+    _simple("inverter", "swap SUCCESS and FAILURE", _pd.Inverter),
+    _simple("force_success", "turn FAILURE into SUCCESS", _pd.FailureIsSuccess),
+    _simple("force_failure", "turn SUCCESS into FAILURE", _pd.SuccessIsFailure),
+    _simple("failure_is_success", "turn FAILURE into SUCCESS", _pd.FailureIsSuccess),
+    _simple("success_is_failure", "turn SUCCESS into FAILURE", _pd.SuccessIsFailure),
+    _simple("failure_is_running", "turn FAILURE into RUNNING", _pd.FailureIsRunning),
+    _simple("success_is_running", "turn SUCCESS into RUNNING", _pd.SuccessIsRunning),
+    _simple("running_is_failure", "turn RUNNING into FAILURE", _pd.RunningIsFailure),
+    _simple("running_is_success", "turn RUNNING into SUCCESS", _pd.RunningIsSuccess),
+    _simple("pass_through", "return the child's status unchanged", _pd.PassThrough),
+)

@@ -1,0 +1,57 @@
+"""Errors a user can act on: where (file:line:col, node path), what, and a did-you-mean."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Location:
+    """A place in a tree file; line and column are 1-based."""
+
+    file: str
+    line: int
+    col: int
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.col}"
+
+
+@dataclass(frozen=True)
+class TreeError:
+    """One problem found in a tree file."""
+
+    location: Location | None
+    message: str
+    node_path: str | None = None
+
+    def __str__(self) -> str:
+        where = f"{self.location}: " if self.location else ""
+        at = f"[{self.node_path}] " if self.node_path else ""
+        return f"{where}{at}{self.message}"
+
+
+class TreeErrors(Exception):
+    """Every problem found while loading trees, reported together."""
+
+    def __init__(self, errors: Iterable[TreeError]):
+        self.errors = list(errors)
+        super().__init__("\n".join(str(e) for e in self.errors))
+
+
+class UsageError(Exception):
+    """Bad command-line input: the CLI prints it and exits 2."""
+
+
+class DriverFault(Exception):
+    """A hardware or simulator fault: the runner safe-stops and exits 3."""
+
+
+def did_you_mean(word: str, candidates: Iterable[str]) -> str:
+    """A ' (did you mean ...?)' suffix for the closest candidates, or ''."""
+    matches = difflib.get_close_matches(word, list(candidates), n=3, cutoff=0.6)
+    if not matches:
+        return ""
+    return " (did you mean " + " or ".join(f"'{m}'" for m in matches) + "?)"

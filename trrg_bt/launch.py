@@ -1,0 +1,106 @@
+"""Wire a run together: plugins, tree, backend, scene, sensors, observers.
+
+The CLI and tests both start runs through here, so they cannot drift apart.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from trrg_bt.backend import Backend, BackendOptions
+from trrg_bt.builder import build
+from trrg_bt.built_tree import BuiltTree
+from trrg_bt.errors import UsageError, did_you_mean
+from trrg_bt.hal import FINGERS
+from trrg_bt.loader import Catalogue, load
+from trrg_bt.plugin_manager import Plugins, load_plugins
+from trrg_bt.runner import RunConfig, RunObserver, RunResult, run_tree
+from trrg_bt.sensing import Sensor
+
+# The simulator is the default once it is installed; until then the mock backend.
+DEFAULT_BACKENDS = ("sim", "mock")
+
+
+@dataclass
+class LaunchOptions:
+    tree: Path
+    backend: str | None = None
+    scene: str | None = None
+    seed: int = 0
+    rate_hz: float = 100.0
+    timeout_s: float | None = None
+    max_ticks: int | None = None
+    sets: Mapping[str, Any] = field(default_factory=dict)
+
+
+def catalogue(plugins: Plugins) -> Catalogue:
+    return Catalogue({name: plugins.nodes[name] for name in plugins.nodes})
+
+
+def load_tree(path: Path, plugins: Plugins, sets: Mapping[str, Any] | None = None) -> BuiltTree:
+    """Load, validate and build a tree file (raises TreeErrors)."""
+    nodes = catalogue(plugins)
+    return build(load(path, nodes), nodes, sets)
+
+
+def default_backend(plugins: Plugins) -> str:
+    for name in DEFAULT_BACKENDS:
+        if name in plugins.backends:
+            return name
+    if plugins.backends.names():
+        return plugins.backends.names()[0]
+    raise UsageError("no backend is installed (is a plugin disabled?)")
+
+
+def make_backend(
+    plugins: Plugins, name: str | None, scene: str | None, seed: int, rate_hz: float
+) -> Backend:
+    """The backend `name` (or the default) set up with `scene` built from `seed`."""
+    name = name or default_backend(plugins)
+    if name not in plugins.backends:
+        hint = did_you_mean(name, plugins.backends)
+        known = ", ".join(plugins.backends.names())
+        raise UsageError(f"unknown backend '{name}'{hint}; installed: {known}")
+    backend_cls = plugins.backends[name]
+    scene = scene or backend_cls.default_scene
+    config = None
+    if scene is not None:
+        if scene not in plugins.scenes:
+            hint = did_you_mean(scene, plugins.scenes)
+            known = ", ".join(plugins.scenes.names()) or "none"
+            raise UsageError(f"unknown scene '{scene}'{hint}; installed: {known}")
+        try:
+            config = plugins.scenes[scene].build(name, seed)
+        except KeyError as error:
+            raise UsageError(str(error.args[0])) from None
+    return backend_cls(BackendOptions(seed=seed, scene=scene, scene_config=config, rate_hz=rate_hz))
+
+
+def make_sensors(plugins: Plugins, backend: Backend) -> list[Sensor]:
+    """One tactile sensor per finger, of the type the backend asks for."""
+    kind = backend.tactile_sensor
+    if kind is None:
+        return []
+    if kind not in plugins.sensors:
+        raise UsageError(f"backend '{backend.name}' needs sensor type '{kind}', not installed")
+    return [plugins.sensors[kind](backend, finger) for finger in FINGERS]
+
+
+def launch(
+    options: LaunchOptions,
+    observers: Iterable[RunObserver] = (),
+    plugins: Plugins | None = None,
+) -> RunResult:
+    """Load the tree, set up the backend and run; bad input raises before anything moves."""
+    plugins = plugins or load_plugins()
+    tree = load_tree(options.tree, plugins, options.sets)
+    backend = make_backend(
+        plugins, options.backend, options.scene or tree.scene, options.seed, options.rate_hz
+    )
+    sensors = make_sensors(plugins, backend)
+    config = RunConfig(options.rate_hz, options.timeout_s, options.max_ticks)
+    controllers = {name: plugins.controllers[name] for name in plugins.controllers}
+    return run_tree(tree, backend, sensors, config, observers, controllers)

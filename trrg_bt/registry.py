@@ -1,0 +1,88 @@
+"""Name -> thing tables that plugins fill, remembering which plugin added each name."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+T = TypeVar("T")
+
+
+class DuplicateNameError(Exception):
+    """Two plugins registered the same name."""
+
+
+@dataclass(frozen=True)
+class Entry(Generic[T]):
+    name: str
+    item: T
+    plugin: str
+
+
+class Registry(Generic[T]):
+    """One kind of plugin contribution (node types, backends, ...)."""
+
+    def __init__(self, kind: str):
+        self.kind = kind
+        self._entries: dict[str, Entry[T]] = {}
+        self.current_plugin = "<direct>"
+
+    def add(self, name: str, item: T) -> None:
+        """Register `item` under `name`; a name may be registered once per run."""
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"{self.kind} names must be non-empty strings, got {name!r}")
+        if name in self._entries:
+            first = self._entries[name].plugin
+            raise DuplicateNameError(
+                f"{self.kind} '{name}' is registered by both plugin '{first}'"
+                f" and plugin '{self.current_plugin}'"
+            )
+        self._entries[name] = Entry(name, item, self.current_plugin)
+
+    def __getitem__(self, name: str) -> T:
+        return self._entries[name].item
+
+    def get(self, name: str, default: Any = None) -> T | Any:
+        entry = self._entries.get(name)
+        return entry.item if entry else default
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._entries
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(sorted(self._entries))
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def names(self) -> list[str]:
+        return sorted(self._entries)
+
+    def entry(self, name: str) -> Entry[T]:
+        return self._entries[name]
+
+    def entries(self) -> list[Entry[T]]:
+        return [self._entries[n] for n in self.names()]
+
+
+class NodeRegistry(Registry[type]):
+    """Node types: `add(cls)` takes the name from the class's `type_name`."""
+
+    def __init__(self) -> None:
+        super().__init__("node type")
+
+    def add(self, cls: type, name: str | None = None) -> None:  # type: ignore[override]
+        from trrg_bt.node import Action
+        from trrg_bt.params import param_specs
+
+        if not (isinstance(cls, type) and issubclass(cls, Action)):
+            raise TypeError(
+                f"plugin '{self.current_plugin}' registered {cls!r} as a node type;"
+                " node types subclass trrg_bt.node.Action"
+            )
+        type_name = name or cls.type_name
+        if not type_name:
+            raise ValueError(f"{cls.__qualname__} has no type_name")
+        param_specs(cls.Params)  # a bad declaration fails here, naming the class
+        super().add(type_name, cls)

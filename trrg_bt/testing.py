@@ -1,0 +1,143 @@
+"""Pytest fixtures for plugin authors, loaded automatically (the `trrg_bt` pytest11 plugin).
+
+`trrg_plugins` gives a fresh plugin registry, `mock_backend` builds started mock
+backends for a scene and seed, and `run_behaviour` runs one behaviour through the real
+runner, sensors included, so a behaviour test is a few lines.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import textwrap
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any, NamedTuple
+
+import py_trees
+import pytest
+
+from trrg_bt.backend import Backend, BackendOptions
+from trrg_bt.blackboard import Blackboard
+from trrg_bt.builder import build
+from trrg_bt.built_tree import BuiltTree, TreeNode
+from trrg_bt.launch import make_sensors
+from trrg_bt.loader import Catalogue, load_text
+from trrg_bt.plugin_manager import Plugins, load_plugins
+from trrg_bt.runner import RunConfig, RunObserver, RunResult, run_tree
+
+
+class BehaviourRun(NamedTuple):
+    """What `run_behaviour` and `run_yaml` return: `result, blackboard = run_behaviour(...)`."""
+
+    result: RunResult
+    blackboard: Blackboard
+
+
+def make_backend(
+    plugins: Plugins,
+    scene: str | None = "card_deck",
+    seed: int = 0,
+    backend: str = "mock",
+    rate_hz: float = 100.0,
+    **overrides: Any,
+) -> Backend:
+    """A started backend for `scene` built with `seed`; `overrides` replace config fields."""
+    config = None
+    if scene is not None:
+        config = plugins.scenes[scene].build(backend, seed)
+        if overrides:
+            config = dataclasses.replace(config, **overrides)
+    elif overrides:
+        raise ValueError("config overrides need a scene to override")
+    options = BackendOptions(seed=seed, scene=scene, scene_config=config, rate_hz=rate_hz)
+    instance = plugins.backends[backend](options)
+    instance.start()
+    return instance
+
+
+def run_behaviour(
+    behaviour: py_trees.behaviour.Behaviour,
+    backend: Backend,
+    rate_hz: float = 100.0,
+    max_ticks: int | None = None,
+    timeout_s: float | None = 10.0,
+    plugins: Plugins | None = None,
+    observers: Iterable[RunObserver] = (),
+    controllers: dict[str, Any] | None = None,
+) -> BehaviourRun:
+    """Run one behaviour (or a hand-built subtree) with `run_tree`, tactile sensors on.
+
+    The run ends when the behaviour does, or at `timeout_s` (simulated) / `max_ticks`.
+    """
+    nodes = [
+        TreeNode(
+            getattr(node, "path", node.name),
+            _depth(node, behaviour),
+            getattr(node, "type_name", "") or type(node).__name__,
+            node,
+        )
+        for node in behaviour.iterate()
+    ]
+    tree = BuiltTree(root=behaviour, nodes=nodes)
+    config = RunConfig(rate_hz=rate_hz, timeout_s=timeout_s, max_ticks=max_ticks)
+    return _run(tree, backend, plugins, config, observers, controllers)
+
+
+def run_yaml(
+    text: str,
+    backend: Backend,
+    plugins: Plugins | None = None,
+    sets: dict[str, Any] | None = None,
+    extra_nodes: Iterable[type] = (),
+    rate_hz: float = 100.0,
+    timeout_s: float | None = 10.0,
+    observers: Iterable[RunObserver] = (),
+) -> BehaviourRun:
+    """Load a tree from YAML text (plus `extra_nodes` under test) and run it on `backend`."""
+    plugins = plugins if plugins is not None else load_plugins()
+    leaves = {name: plugins.nodes[name] for name in plugins.nodes}
+    leaves.update({cls.type_name: cls for cls in extra_nodes})
+    catalogue = Catalogue(leaves)
+    tree = build(load_text(textwrap.dedent(text), catalogue, "<test>"), catalogue, sets)
+    config = RunConfig(rate_hz=rate_hz, timeout_s=timeout_s)
+    return _run(tree, backend, plugins, config, observers, None)
+
+
+def _run(tree, backend, plugins, config, observers, controllers) -> BehaviourRun:
+    plugins = plugins if plugins is not None else load_plugins()
+    blackboard = Blackboard()
+    result = run_tree(
+        tree, backend, make_sensors(plugins, backend), config, observers, controllers, blackboard
+    )
+    return BehaviourRun(result, blackboard)
+
+
+def _depth(node: py_trees.behaviour.Behaviour, root: py_trees.behaviour.Behaviour) -> int:
+    depth = 0
+    while node is not root and node.parent is not None:
+        node, depth = node.parent, depth + 1
+    return depth
+
+
+@pytest.fixture
+def trrg_plugins() -> Plugins:
+    """A fresh `load_plugins()`: every installed plugin, no state shared between tests."""
+    return load_plugins()
+
+
+@pytest.fixture
+def mock_backend(trrg_plugins: Plugins) -> Iterator[Callable[..., Backend]]:
+    """A factory: `mock_backend(scene="card_deck", seed=0, **overrides)` -> started backend.
+
+    `overrides` replace fields of the scene's MockSceneConfig (e.g. `faults=(...)`).
+    Backends made here are closed after the test.
+    """
+    made: list[Backend] = []
+
+    def factory(scene: str | None = "card_deck", seed: int = 0, **overrides: Any) -> Backend:
+        backend = make_backend(trrg_plugins, scene, seed, "mock", **overrides)
+        made.append(backend)
+        return backend
+
+    yield factory
+    for backend in made:
+        backend.close()
