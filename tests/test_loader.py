@@ -176,7 +176,6 @@ def test_errors_are_all_reported_with_location_path_and_hints():
         "t.yaml:7:11: [pick/spim] unknown node type 'spim' (did you mean 'spin'?)",
         "t.yaml:8:26: [pick/spin] 'finger' must be one of 'A', 'B', got 'C'",
         "t.yaml:8:29: [pick/spin] unknown parameter 'sped_rad_s' for 'spin' (did you mean 'speed_rad_s'?)",
-        "t.yaml:8:11: [pick/spin] 'spin' needs 'finger'",
         "t.yaml:9:29: [pick/spin_2] 'spin' has no 'speed_deg_s': it takes speed in rad/s as 'speed_rad_s'",
         "t.yaml:10:42: [pick/spin_3] 'speed_rad_s' = 50 is out of range [-10, 10] rad/s",
         "t.yaml:11:36: [pick/spin_4] 'turns' expects a whole number, got 1.5",

@@ -87,7 +87,7 @@ def _existing_file(text: str) -> Path:
 @_guarded
 def run_main(argv: Sequence[str] | None = None) -> int:
     from trrg_bt import display
-    from trrg_bt.launch import LaunchOptions, default_backend, launch
+    from trrg_bt.launch import LaunchOptions, launch
     from trrg_bt.plugin_manager import load_plugins
 
     parser = _Parser(prog="trrg-run", description="Run a YAML behaviour tree.")
@@ -136,23 +136,25 @@ def run_main(argv: Sequence[str] | None = None) -> int:
         from trrg_bt.recorder import RerunRecorder
 
         observers.append(RerunRecorder(args.record, blackboard_keys=args.record_key))
-    backend_name = args.backend or default_backend(plugins)
-    print(f"trrg-run {args.tree} on backend '{backend_name}', seed {args.seed}", flush=True)
-    summary = _SummaryCapture()
-    result = launch(options, [*observers, summary], plugins)
-    print(display.format_summary(result, summary.run), flush=True)
+    header = _RunHeader(f"trrg-run {args.tree}, seed {args.seed}")
+    result = launch(options, [header, *observers], plugins)
+    print(display.format_summary(result, header.run), flush=True)
     if args.record:
         print(f"recording written to {args.record}")
     return result.exit_code
 
 
-class _SummaryCapture:
-    """Keeps the finished run so the summary can describe it."""
+class _RunHeader:
+    """Says what is about to run, once it has loaded, and keeps the run for the summary."""
 
-    run = None
+    def __init__(self, text: str):
+        self.text = text
+        self.run = None
 
     def on_start(self, run) -> None:
         self.run = run
+        scene = run.backend.options.scene or "no scene"
+        print(f"{self.text}: backend '{run.backend.name}', scene '{scene}'", flush=True)
 
     def on_tick(self, run) -> None:
         pass

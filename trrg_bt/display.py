@@ -341,9 +341,6 @@ class ProgressLine:
 
 # --- the end of a run -------------------------------------------------------------------
 
-_SAFE_STOP_SUFFIX = "; safe stop: "
-
-
 def format_summary(result: RunResult, run: Run | None = None) -> str:
     """What happened, in a few lines: outcome, where it failed and why, timing, safe stop."""
     lines = [f"{result.outcome.upper()} (exit code {result.exit_code})"]
@@ -352,8 +349,6 @@ def format_summary(result: RunResult, run: Run | None = None) -> str:
         backend_name = getattr(run.backend, "name", type(run.backend).__name__)
         lines[0] += f" on {backend_name} at {run.config.rate_hz:g} Hz"
     message = result.message
-    if result.safe_stop_problems and _SAFE_STOP_SUFFIX in message:
-        message = message[: message.rindex(_SAFE_STOP_SUFFIX)]
     if result.failing_path:
         where = result.failing_path
         if run is not None:

@@ -100,6 +100,7 @@ class _Loader:
         self.catalogue = catalogue
         self.errors: list[TreeError] = []
         self.trees: dict[str, TreeDef] = {}
+        self.declared: dict[str, Location] = {}  # every tree id, valid or not
         self.loaded_files: set[Path] = set()
 
     def error(self, loc: Location | None, message: str, path: str | None = None) -> None:
@@ -115,8 +116,8 @@ class _Loader:
                 self.error(doc.loc, "no 'main': name the tree to run, e.g. 'main: pick'")
             elif not isinstance(main.value, str):
                 self.error(main_loc, "'main' must be a tree id")
-            elif main.value not in self.trees:
-                hint = did_you_mean(main.value, self.trees)
+            elif main.value not in self.declared:
+                hint = did_you_mean(main.value, self.declared)
                 self.error(main.loc, f"main tree '{main.value}' is not defined{hint}")
         self._check_subtrees()
         if self.errors:
@@ -200,10 +201,11 @@ class _Loader:
         if not _NAME.match(str(tree_id)):
             self.error(loc, f"tree id '{tree_id}' must be a plain name (letters, digits, _ or -)")
             return
-        if tree_id in self.trees:
-            first = self.trees[tree_id].loc
+        if tree_id in self.declared:
+            first = self.declared[tree_id]
             self.error(loc, f"tree id '{tree_id}' is defined twice (first at {first})")
             return
+        self.declared[tree_id] = loc
         root = self._node(body, parent_path="", name=tree_id)
         if root is not None:
             self.trees[tree_id] = TreeDef(tree_id, root, loc)
@@ -277,7 +279,7 @@ class _Loader:
                     node.ports[key] = ref
             else:
                 self._unknown_key(key, key_loc, path, cls.type_name, specs, {*ports, "name"})
-        self._missing(specs, node.params, loc, path, cls.type_name)
+        self._missing(specs, body.value, loc, path, cls.type_name)
         return node
 
     def _control(
@@ -313,7 +315,7 @@ class _Loader:
                         specs,
                         {"name", structural},
                     )
-        self._missing(specs, node.params, loc, path, control.type_name)
+        self._missing(specs, body.value, loc, path, control.type_name)
         node.children = self._children(body, structural, loc, path, control)
         if control.type_name == "parallel":
             names = [child.name for child in node.children]
@@ -492,10 +494,13 @@ class _Loader:
                 if node.kind != "subtree":
                     continue
                 if node.subtree_id not in self.trees:
-                    hint = did_you_mean(node.subtree_id or "", self.trees)
-                    self.error(
-                        node.loc, f"subtree id '{node.subtree_id}' is not defined{hint}", node.path
-                    )
+                    if node.subtree_id not in self.declared:  # else its own errors say why
+                        hint = did_you_mean(node.subtree_id or "", self.declared)
+                        self.error(
+                            node.loc,
+                            f"subtree id '{node.subtree_id}' is not defined{hint}",
+                            node.path,
+                        )
                     continue
                 free = free_keys(self.trees, node.subtree_id)
                 for port in node.subtree_ports:

@@ -163,8 +163,6 @@ def run_tree(
     result.wall_time_s = time.perf_counter() - run.wall_start_s
     result.overruns = overruns
     result.safe_stop_problems = problems
-    if problems:
-        result.message += "; safe stop: " + "; ".join(problems)
     for observer in observers:
         observer.on_end(run, result)
     return result
