@@ -232,7 +232,8 @@ def run_ours(
 ) -> Timing:
     """One `run_tree` call of `ticks` ticks (its set-up and safe stop included)."""
     tree = load_tree(tree_file, plugins)
-    assert len(tree.nodes) == N_NODES, f"the YAML tree has {len(tree.nodes)} nodes"
+    if len(tree.nodes) != N_NODES:
+        raise RuntimeError(f"the YAML tree has {len(tree.nodes)} nodes, not {N_NODES}")
     backend, sensors = _backend_and_sensors(plugins, scene)
     config = RunConfig(rate_hz=RATE_HZ, max_ticks=ticks)
     controllers = {name: plugins.controllers[name] for name in plugins.controllers}
@@ -254,22 +255,21 @@ def run_ours(
     return elapsed
 
 
-def _tick_once(root: py_trees.behaviour.Behaviour) -> None:
-    root.tick_once()
-
-
 def run_baseline(
     plugins: Plugins,
     scene: str | None,
     ticks: int,
-    tick: Callable[[py_trees.behaviour.Behaviour], object] = _tick_once,
+    tick_and_record: Callable[[py_trees.behaviour.Behaviour], object] | None = None,
     profiler: cProfile.Profile | None = None,
 ) -> Timing:
     """`ticks` ticks of the hand-built tree in a minimal py_trees loop.
 
-    `tick(root)` is `root.tick_once()`; the equivalence check passes one that also records.
+    The equivalence check passes `tick_and_record(root)` to tick and record in one.
     """
     root = hand_built_tree()
+    tick = root.tick_once
+    if tick_and_record is not None:
+        tick = lambda: tick_and_record(root)  # noqa: E731
     backend, sensors = _backend_and_sensors(plugins, scene)
     devices = backend.devices
     hand, arm, clock = devices.hand, devices.arm, devices.clock
@@ -292,7 +292,7 @@ def run_baseline(
             value = sensor.poll(now_s)
             if value is not None:
                 blackboard.set(sensor.key, value)
-        tick(root)  # root.tick_once()
+        tick()  # root.tick_once()
         hand.write()
         backend.step(dt_s)
     elapsed = watch.stop()
@@ -387,7 +387,7 @@ def check_equivalent(
         ticked.append(len({id(node) for node in root.tick()}))  # each ticked node yields once
         recorded.append([node.status for node in preorder(root)])
 
-    run_baseline(plugins, scene, ticks, tick=record)
+    run_baseline(plugins, scene, ticks, tick_and_record=record)
     for tick, (ours, theirs) in enumerate(zip(trace.ticks, recorded, strict=True), 1):
         if ours != theirs:
             raise RuntimeError(f"node statuses differ between the two runs at tick {tick}")
@@ -444,28 +444,21 @@ _CATEGORIES = (
     ("py_trees", "/py_trees/"),
 )
 
-# Known hotspots in our own code and what would make them cheaper.
+# Known hotspots in our own code and what would make them cheaper (shown when they show up).
 HINTS = {
     ("node.py", "port_key"): (
         "Action.port_key formats '/tactile/{finger}' with dataclasses.asdict(self.params) (a"
-        " deep copy) on every read(): resolve each port's key once when the params are known"
-        " (__init__ for literal params, initialise() for bound ones) and keep port -> key."
-    ),
-    ("blackboard.py", "set"): (
-        "Blackboard.set also counts versions (a second dict update per write); the runner"
-        " writes /hand/command every tick whether or not anyone reads it."
-    ),
-    ("runner.py", "run_tree"): (
-        "run_tree's loop body: for-loop over the root's tick generator, /hand/command write,"
-        " observer loop, _finished(), check_faults() and the realtime branch per tick."
+        " recursive deep copy) on every read()/write(): resolve each port's key once when the"
+        " params are known (__init__ for literal params, initialise() for bound ones) and"
+        " keep a port -> key dict; read() is then one dict lookup."
     ),
     ("runner.py", "_publish_inputs"): (
-        "_publish_inputs reaches hand, arm and clock through RunContext properties each tick:"
-        " bind them to locals once per run."
+        "_publish_inputs reaches hand, arm and clock through RunContext properties every tick;"
+        " binding them to locals once per run saves about 1 us per tick (small)."
     ),
-    ("runner.py", "_finished"): (
-        "_finished runs every tick; cheap unless timeout_s is set (then run.now_s goes through"
-        " two properties)."
+    ("blackboard.py", "set"): (
+        "the runner writes /hand/command to the blackboard every tick (one Blackboard.set"
+        " with its version count); cheap, and only worth skipping if nothing records it."
     ),
 }
 

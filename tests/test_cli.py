@@ -107,3 +107,12 @@ def test_installed_commands_exit_2_without_traceback(tmp_path):
     out = subprocess.run([BIN / "trrg-validate", str(bad)], capture_output=True, text=True)
     assert out.returncode == 2
     assert "YAML syntax error" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_record_writes_a_recording_and_bad_paths_exit_2(capsys, tmp_path):
+    recording = tmp_path / "run.rrd"
+    code = cli.run_main([CARD_PICK, "--backend", "mock", "--quiet", "--record", str(recording)])
+    assert code == 0 and recording.stat().st_size > 0
+    assert f"recording written to {recording}" in capsys.readouterr().out
+    assert cli.run_main([CARD_PICK, "--record", str(tmp_path / "no" / "dir" / "x.rrd")]) == 2
+    assert "--record:" in capsys.readouterr().err

@@ -276,7 +276,7 @@ def test_summary_lists_safe_stop_problems_once():
     result = RunResult(
         "fault",
         3,
-        "driver fault: hand servo A overheated; safe stop: " + "; ".join(problems),
+        "driver fault: hand servo A overheated",
         ticks=12,
         sim_time_s=0.11,
         wall_time_s=0.5,

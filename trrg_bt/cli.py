@@ -135,7 +135,10 @@ def run_main(argv: Sequence[str] | None = None) -> int:
     if args.record:
         from trrg_bt.recorder import RerunRecorder
 
-        observers.append(RerunRecorder(args.record, blackboard_keys=args.record_key))
+        try:
+            observers.append(RerunRecorder(args.record, blackboard_keys=args.record_key))
+        except ValueError as error:
+            raise UsageError(f"--record: {error}") from None
     header = _RunHeader(f"trrg-run {args.tree}, seed {args.seed}")
     result = launch(options, [header, *observers], plugins)
     print(display.format_summary(result, header.run), flush=True)

@@ -341,6 +341,7 @@ class ProgressLine:
 
 # --- the end of a run -------------------------------------------------------------------
 
+
 def format_summary(result: RunResult, run: Run | None = None) -> str:
     """What happened, in a few lines: outcome, where it failed and why, timing, safe stop."""
     lines = [f"{result.outcome.upper()} (exit code {result.exit_code})"]
