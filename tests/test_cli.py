@@ -25,7 +25,9 @@ def test_card_pick_runs_on_the_mock_to_success(capsys):
 
 def test_failure_exits_1_and_names_the_node(capsys, tmp_path):
     tree = tmp_path / "t.yaml"
-    tree.write_text("version: 1\nmain: t\nscene: empty\ntrees:\n  t: {contact_detected: {finger: A}}\n")
+    tree.write_text(
+        "version: 1\nmain: t\nscene: empty\ntrees:\n  t: {contact_detected: {finger: A}}\n"
+    )
     assert cli.run_main([str(tree), "--backend", "mock", "--quiet"]) == 1
     out = capsys.readouterr().out
     assert "failed at: t [contact_detected]" in out

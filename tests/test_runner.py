@@ -130,7 +130,9 @@ def test_exception_in_a_behaviour_names_it(mock_backend):
 
 def test_ctrl_c_during_a_tick(mock_backend):
     backend = mock_backend("pen")
-    result, _ = run_yaml("version: 1\nmain: t\ntrees:\n  t: press_ctrl_c", backend, extra_nodes=[PressCtrlC])
+    result, _ = run_yaml(
+        "version: 1\nmain: t\ntrees:\n  t: press_ctrl_c", backend, extra_nodes=[PressCtrlC]
+    )
     assert (result.outcome, result.exit_code) == ("aborted", EXIT_FAULT)
     assert "Ctrl-C" in result.message
     assert_safe_stop(backend)
