@@ -13,8 +13,40 @@ from trrg_bt.context import RunContext
 from trrg_bt.control import ControlType
 from trrg_bt.params import param
 
+_STATUSES = frozenset(Status)
 
-class _ClockDecorator(py_trees.decorators.Decorator):
+
+class _LeanTick(py_trees.decorators.Decorator):
+    """py_trees' Decorator.tick/stop with the same semantics, minus the debug strings
+    they format on every call (most of a decorator's cost per tick)."""
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        if self.status != Status.RUNNING:
+            self.initialise()
+        yield from self.decorated.tick()
+        new_status = self.update()
+        if new_status not in _STATUSES:
+            new_status = Status.INVALID
+        if new_status != Status.RUNNING:
+            self.stop(new_status)
+        self.status = new_status
+        yield self
+
+    def stop(self, new_status: Status) -> None:
+        self.terminate(new_status)
+        if new_status == Status.INVALID:
+            self.decorated.stop(new_status)
+        if self.decorated.status == Status.RUNNING:
+            self.decorated.stop(Status.INVALID)
+        self.status = new_status
+
+
+def _lean(cls: type) -> type:
+    """`cls` (a py_trees decorator using Decorator.tick) with the lean tick."""
+    return type(cls.__name__, (_LeanTick, cls), {"__doc__": cls.__doc__})
+
+
+class _ClockDecorator(_LeanTick):
     def __init__(self, name: str, child: py_trees.behaviour.Behaviour, duration_s: float):
         super().__init__(name=name, child=child)
         self.duration_s = duration_s
@@ -65,7 +97,7 @@ class Delay(_ClockDecorator):
         return self.decorated.status
 
 
-class StatusToBlackboard(py_trees.decorators.Decorator):
+class StatusToBlackboard(_LeanTick):
     """Pass the child's status through and write its name to a blackboard key."""
 
     def __init__(self, name: str, child: py_trees.behaviour.Behaviour, key: str):
@@ -130,7 +162,24 @@ def _simple(type_name: str, doc: str, cls) -> ControlType:
     return ControlType(type_name, "decorator", doc, NoParams, _wrap(cls))
 
 
-_pd = py_trees.decorators
+class _Lean:
+    """The py_trees decorators that tick through Decorator.tick, with the lean tick."""
+
+    Retry = _lean(py_trees.decorators.Retry)
+    Repeat = _lean(py_trees.decorators.Repeat)
+    Condition = _lean(py_trees.decorators.Condition)
+    Inverter = _lean(py_trees.decorators.Inverter)
+    FailureIsSuccess = _lean(py_trees.decorators.FailureIsSuccess)
+    SuccessIsFailure = _lean(py_trees.decorators.SuccessIsFailure)
+    FailureIsRunning = _lean(py_trees.decorators.FailureIsRunning)
+    SuccessIsRunning = _lean(py_trees.decorators.SuccessIsRunning)
+    RunningIsFailure = _lean(py_trees.decorators.RunningIsFailure)
+    RunningIsSuccess = _lean(py_trees.decorators.RunningIsSuccess)
+    PassThrough = _lean(py_trees.decorators.PassThrough)
+    OneShot = py_trees.decorators.OneShot  # has its own tick
+
+
+_pd = _Lean
 
 TYPES = (
     ControlType(

@@ -8,10 +8,12 @@ with `trrg_bt.params.param`, and the blackboard `inputs`/`outputs` it uses. Impl
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import py_trees
+from py_trees.common import Status
 
 from trrg_bt.blackboard import Ref
 from trrg_bt.context import RunContext
@@ -34,6 +36,9 @@ class Port:
 @dataclass(frozen=True)
 class NoParams:
     """For node types without parameters."""
+
+
+_STATUSES = frozenset(Status)
 
 
 class RuntimeParamError(RuntimeError):
@@ -63,9 +68,11 @@ class Action(py_trees.behaviour.Behaviour):
         self._literals = self._checked_literals(
             {k: v for k, v in raw.items() if not isinstance(v, Ref)}
         )
-        self._port_keys = dict(ports or {})
+        self._port_templates = dict(ports or {})
         self.ctx: RunContext | None = None
-        self.params: Any = None if self._bound else self.Params(**self._literals)
+        self.params: Any = None
+        self._keys: dict[str, str] = {}
+        self._set_params(None if self._bound else self.Params(**self._literals))
 
     def _checked_literals(self, literals: dict[str, Any]) -> dict[str, Any]:
         """Literal values checked as the loader checks them, also when built in Python."""
@@ -98,25 +105,58 @@ class Action(py_trees.behaviour.Behaviour):
 
     def initialise(self) -> None:
         if self._bound:
-            self.params = self._resolve_params()
+            self._set_params(self._resolve_params())
         self.start()
+
+    def _set_params(self, params: Any) -> None:
+        """Take resolved parameters (None: not yet known) and work out port keys once.
+
+        Keys that name parameters (`/tactile/{finger}`) wait until the parameters are known.
+        """
+        self.params = params
+        declared = {p.name: p for p in (*self.inputs, *self.outputs)}
+        templates = {name: p.default_key or f"/{name}" for name, p in declared.items()}
+        templates.update(self._port_templates)
+        values = dataclasses.asdict(params) if params is not None else None
+        self._keys = {
+            name: template if "{" not in template else template.format(**values)
+            for name, template in templates.items()
+            if "{" not in template or values is not None
+        }
 
     def start(self) -> None:
         """Called when the node begins running, with `self.params` resolved."""
 
+    # py_trees' Behaviour.tick/stop with the same semantics, minus the debug strings
+    # they format on every call (a third of a leaf's cost per tick).
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        if self.status != Status.RUNNING:
+            self.initialise()
+        new_status = self.update()
+        if new_status not in _STATUSES:
+            self.logger.error(f"{self.path}: update() returned {new_status!r}, not a Status")
+            new_status = Status.INVALID
+        if new_status != Status.RUNNING:
+            self.stop(new_status)
+        self.status = new_status
+        yield self
+
+    def stop(self, new_status: Status) -> None:
+        self.terminate(new_status)
+        self.status = new_status
+        self.iterator = self.tick()
+
     # --- blackboard access through declared ports -------------------------------------
     def port_key(self, port: str) -> str:
         """The absolute blackboard key `port` is bound to for this node."""
-        template = self._port_keys.get(port)
-        if template is None:
-            declared = {p.name: p for p in (*self.inputs, *self.outputs)}
-            if port not in declared:
-                raise KeyError(f"{self.path}: '{self.type_name}' declares no port '{port}'")
-            template = declared[port].default_key or f"/{port}"
-        if "{" in template:
-            values = dataclasses.asdict(self.params) if self.params is not None else {}
-            template = template.format(**values)
-        return template
+        try:
+            return self._keys[port]
+        except KeyError:
+            if self.params is None:
+                raise RuntimeError(
+                    f"{self.path}: port '{port}' read before the node started"
+                ) from None
+            raise KeyError(f"{self.path}: '{self.type_name}' declares no port '{port}'") from None
 
     def read(self, port: str, default: Any = None) -> Any:
         assert self.ctx is not None, "read() before setup()"

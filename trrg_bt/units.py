@@ -57,7 +57,9 @@ COMPATIBLE_UNITS: dict[str, dict[str, float]] = {
     "A": {"A": 1.0, "mA": 1e-3},
 }
 
-_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z*/^0-9]+)\s*$")
+_QUANTITY = re.compile(
+    r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z][A-Za-z*/^0-9]*)\s*$"
+)
 
 
 def unit_of(name: str) -> str | None:
@@ -98,6 +100,10 @@ def parse_quantity(text: str, unit: str | None) -> float | None:
     Raises:
         UnitError: the text is a quantity but its unit is unknown or incompatible.
     """
+    try:  # YAML 1.1 reads "1e6" as a string: a bare number is still a number
+        return float(text)
+    except ValueError:
+        pass
     match = _QUANTITY.match(text)
     if match is None:
         return None
