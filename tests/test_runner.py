@@ -222,3 +222,43 @@ def test_same_seed_same_run_different_seed_different_run():
     assert first == again
     assert first != other
     assert first[-1] == ("success", len(first) - 1)
+
+
+def real_time_mock(mock_backend):
+    """The mock backend marked real time: the runner paces it by the wall clock."""
+    backend = mock_backend("empty")
+    backend.realtime = True
+    return backend
+
+
+class Dawdle(Action):
+    """Take 30 ms of wall time per tick (test node)."""
+
+    type_name = "dawdle"
+
+    def update(self) -> Status:
+        time.sleep(0.03)
+        return Status.RUNNING
+
+
+def test_real_time_backends_are_paced_and_overruns_counted(mock_backend):
+    from trrg_bt.built_tree import BuiltTree, TreeNode
+    from trrg_bt.plugins.timing import Wait
+    from trrg_bt.runner import RunConfig, run_tree
+
+    wait = Wait("wait", params={"duration_s": 100.0})
+    paced = run_tree(
+        BuiltTree(wait, [TreeNode("wait", 0, "wait", wait)]),
+        real_time_mock(mock_backend),
+        config=RunConfig(rate_hz=50.0, max_ticks=10),
+    )
+    assert paced.ticks == 10 and paced.overruns == 0
+    assert 0.17 <= paced.wall_time_s < 0.5  # nine 20 ms periods between ten ticks
+
+    dawdle = Dawdle("dawdle")
+    late = run_tree(
+        BuiltTree(dawdle, [TreeNode("dawdle", 0, "dawdle", dawdle)]),
+        real_time_mock(mock_backend),
+        config=RunConfig(rate_hz=50.0, max_ticks=10),
+    )
+    assert late.overruns >= 8  # every 30 ms tick misses its 20 ms period

@@ -1,0 +1,55 @@
+"""The core imports no hardware or simulator SDK, and behaviours never import drivers."""
+
+from __future__ import annotations
+
+import ast
+import pkgutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import trrg_bt
+
+ROOT = Path(__file__).parents[1]
+SDKS = ("mujoco", "dynamixel_sdk", "rtde_control", "rtde_receive", "rerun", "serial", "cv2")
+
+
+def test_importing_every_core_module_loads_no_sdk():
+    core = [
+        f"trrg_bt.{m.name}"
+        for m in pkgutil.iter_modules(trrg_bt.__path__)
+        if m.name not in ("recorder", "testing")  # rerun on use; pytest plugin
+    ]
+    script = textwrap.dedent(
+        f"""
+        import importlib, sys
+        for name in {core!r}:
+            importlib.import_module(name)
+        bad = sorted(m for m in sys.modules if m.split(".")[0] in {SDKS!r})
+        assert not bad, bad
+        """
+    )
+    subprocess.run([sys.executable, "-c", script], check=True)
+
+
+def _imports(folder: Path) -> set[str]:
+    names = set()
+    for path in folder.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names |= {alias.name for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names.add(node.module)
+    return names
+
+
+def test_behaviours_import_no_driver_or_sdk():
+    imported = _imports(ROOT / "plugins")
+    assert not [n for n in imported if n.startswith("trrg_bt.drivers")]
+    assert not [n for n in imported if n.split(".")[0] in SDKS]
+
+
+def test_sensors_import_no_driver_or_behaviour():
+    imported = _imports(ROOT / "sensors")
+    assert not [n for n in imported if n.startswith(("trrg_bt.drivers", "trrg_bt.plugins"))]
