@@ -18,7 +18,9 @@ SCRIPT = [R, F, S, R, R, S, F, F, R, S, S, F]
 PY_TREES_EQUIVALENT = {
     "retry": lambda c: py_trees.decorators.Retry("d", c, num_failures=2),
     "repeat": lambda c: py_trees.decorators.Repeat("d", c, num_success=2),
-    "one_shot": lambda c: py_trees.decorators.OneShot("d", c, OneShotPolicy.ON_SUCCESSFUL_COMPLETION),
+    "one_shot": lambda c: py_trees.decorators.OneShot(
+        "d", c, OneShotPolicy.ON_SUCCESSFUL_COMPLETION
+    ),
     "wait_for_status": lambda c: py_trees.decorators.Condition("d", c, status=S),
     "inverter": lambda c: py_trees.decorators.Inverter("d", c),
     "force_success": lambda c: py_trees.decorators.FailureIsSuccess("d", c),
@@ -38,9 +40,9 @@ def scripted_child():
     return py_trees.behaviours.StatusQueue("child", queue=list(SCRIPT), eventually=F)
 
 
-def trace(root, child, ticks=len(SCRIPT) + 3):
+def trace(root, child):
     rows = []
-    for _ in range(ticks):
+    for _ in range(len(SCRIPT) + 3):
         root.tick_once()
         rows.append((root.status, child.status))
     return rows
@@ -111,7 +113,9 @@ def test_status_to_blackboard_writes_the_status():
     clock = SimClock()
     ctx = context(clock)
     node = types["status_to_blackboard"].build(
-        "s", types["status_to_blackboard"].Params(key="/grasp_status"), [py_trees.behaviours.Failure("f")]
+        "s",
+        types["status_to_blackboard"].Params(key="/grasp_status"),
+        [py_trees.behaviours.Failure("f")],
     )
     node.setup(context=ctx)
     node.tick_once()
