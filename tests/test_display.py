@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import os
 import re
 from dataclasses import dataclass
 
@@ -385,3 +386,14 @@ def test_render_dot_escapes_quotes_in_names():
 def test_live_view_rejects_a_refresh_rate_that_is_not_positive(refresh_hz):
     with pytest.raises(ValueError, match="refresh_hz"):
         LiveTreeView(io.StringIO(), refresh_hz=refresh_hz)
+
+
+def test_terminal_of_unknown_size_still_shows_the_tree(monkeypatch):
+    """A fresh pty reports 0 x 0 (as under `script` or some CI runners)."""
+    monkeypatch.setenv("TERM", "xterm")
+    master, replica = os.openpty()
+    with os.fdopen(replica, "w", encoding="utf-8") as stream:
+        run_with(pick_tree(), LiveTreeView(stream, tty=True))
+    text = os.read(master, 1 << 16).decode("utf-8")
+    os.close(master)
+    assert "pick [sequence]" in text and "approach [steps]" in text

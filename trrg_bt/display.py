@@ -170,11 +170,16 @@ def _is_terminal(stream: TextIO) -> bool:
     return os.environ.get("TERM", "") != "dumb"
 
 
+_FALLBACK_SIZE = os.terminal_size((100, 40))
+
+
 def _terminal_size(stream: TextIO) -> os.terminal_size:
+    """The stream's terminal size; 100x40 when unknown (a pty may report 0x0)."""
     try:
-        return os.get_terminal_size(stream.fileno())
+        size = os.get_terminal_size(stream.fileno())
     except (AttributeError, OSError, ValueError):
-        return os.terminal_size((100, 40))
+        return _FALLBACK_SIZE
+    return size if size.columns > 0 and size.lines > 0 else _FALLBACK_SIZE
 
 
 def running_leaves(tree: BuiltTree) -> list[str]:
