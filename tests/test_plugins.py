@@ -149,3 +149,25 @@ def test_plugin_test_in_a_few_lines(pytester):
     )
     outcome = pytester.runpytest_subprocess("-q")
     outcome.assert_outcomes(passed=1)
+
+
+def test_backends_share_scene_names_but_not_scene_backend_pairs():
+    from trrg_bt.scene import Scene
+
+    extra = SimpleNamespace(__name__="other_backend_plugin")
+    extra.trrg_register_scenes = hookimpl(
+        lambda scenes: scenes.add("card_deck", Scene("card_deck", "deck", {"other": lambda rng: 1}))
+    )
+    plugins = load_plugins(extra=[extra], environ={})
+    assert set(plugins.scenes["card_deck"].builders) == {"mock", "other"}
+    assert plugins.scenes["card_deck"].build("other", seed=0) == 1
+
+    clash = SimpleNamespace(__name__="clashing_scenes")
+    clash.trrg_register_scenes = hookimpl(
+        lambda scenes: scenes.add("card_deck", Scene("card_deck", "deck", {"mock": lambda rng: 1}))
+    )
+    with pytest.raises(
+        DuplicateNameError,
+        match="scene 'card_deck' for backend 'mock'.*'mock_backend'.*'clashing_scenes'",
+    ):
+        load_plugins(extra=[clash], environ={})

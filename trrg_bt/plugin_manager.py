@@ -13,7 +13,7 @@ from typing import Any
 import pluggy
 
 from trrg_bt import hookspecs
-from trrg_bt.registry import NodeRegistry, Registry
+from trrg_bt.registry import NodeRegistry, Registry, SceneRegistry
 
 ENTRY_POINT_GROUP = "trrg_bt"
 DISABLE_ENV = "TRRG_BT_DISABLE_PLUGINS"  # comma-separated plugin (entry-point) names
@@ -36,7 +36,7 @@ class Plugins:
     backends: Registry[Any] = field(default_factory=lambda: Registry("backend"))
     sensors: Registry[Any] = field(default_factory=lambda: Registry("sensor"))
     controllers: Registry[Any] = field(default_factory=lambda: Registry("controller"))
-    scenes: Registry[Any] = field(default_factory=lambda: Registry("scene"))
+    scenes: SceneRegistry = field(default_factory=SceneRegistry)
 
     def plugin_names(self) -> list[str]:
         return sorted(name for name, _ in self.manager.list_name_plugin() if name is not None)
@@ -86,7 +86,7 @@ def load_plugins(
     for hook_name, registry_name in HOOKS:
         registry = getattr(plugins, registry_name)
         caller = getattr(manager.hook, hook_name)
-        for impl in reversed(caller.get_hookimpls()):  # registration order
+        for impl in caller.get_hookimpls():  # in registration order
             registry.current_plugin = impl.plugin_name
             impl.function(**{registry_name: registry})
         registry.current_plugin = "<direct>"

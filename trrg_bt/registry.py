@@ -86,3 +86,32 @@ class NodeRegistry(Registry[type]):
             raise ValueError(f"{cls.__qualname__} has no type_name")
         param_specs(cls.Params)  # a bad declaration fails here, naming the class
         super().add(type_name, cls)
+
+
+class SceneRegistry(Registry[Any]):
+    """Scenes: several backends may each contribute a set-up for the same scene name.
+
+    `add("card_deck", Scene(...))` from the mock and from the simulator plugin give one
+    scene with both builders; the same scene and backend registered twice is an error.
+    """
+
+    def __init__(self) -> None:
+        super().__init__("scene")
+
+    def add(self, name: str, item: Any) -> None:  # type: ignore[override]
+        from trrg_bt.scene import Scene
+
+        if not isinstance(item, Scene):
+            raise TypeError(f"plugin '{self.current_plugin}' registered {item!r} as a scene")
+        existing = self._entries.get(name)
+        if existing is None:
+            super().add(name, item)
+            return
+        clash = sorted(set(existing.item.builders) & set(item.builders))
+        if clash:
+            raise DuplicateNameError(
+                f"scene '{name}' for backend '{clash[0]}' is registered by both plugin"
+                f" '{existing.plugin}' and plugin '{self.current_plugin}'"
+            )
+        merged = existing.item.with_builders(item.builders)
+        self._entries[name] = Entry(name, merged, f"{existing.plugin}, {self.current_plugin}")

@@ -23,6 +23,10 @@ class Scene:
     doc: str
     builders: dict[str, SceneBuilder] = field(default_factory=dict)
 
+    def with_builders(self, builders: dict[str, SceneBuilder]) -> Scene:
+        """This scene with more backends' set-ups (another plugin's)."""
+        return Scene(self.name, self.doc, {**self.builders, **builders})
+
     def build(self, backend: str, seed: int) -> Any:
         if backend not in self.builders:
             supported = ", ".join(sorted(self.builders)) or "none"
