@@ -50,8 +50,11 @@ def test_bad_tree_exits_2_with_locations(capsys, tmp_path):
         (["--scene", "card_dek"], "unknown scene 'card_dek' (did you mean 'card_deck'?)"),
         (["--set", "roll_speed_rad_s"], "--set expects key=value"),
         (["--set", "roll_speed_rad_s=50"], "'speed_rad_s' = 50 is out of range"),
-        (["--rate-hz", "0"], "--rate-hz must be positive"),
-        (["--seed", "x"], "argument --seed: invalid int value"),
+        (["--rate-hz", "0"], "argument --rate-hz: expected a positive number, got '0'"),
+        (["--rate-hz", "nan"], "argument --rate-hz: expected a positive number, got 'nan'"),
+        (["--timeout-s", "inf"], "argument --timeout-s: expected a positive number, got 'inf'"),
+        (["--seed", "-5"], "argument --seed: seeds are 0 or more, got -5"),
+        (["--seed", "x"], "argument --seed: expected a whole number, got 'x'"),
         (["--frobnicate"], "unrecognized arguments: --frobnicate"),
     ],
 )

@@ -171,3 +171,21 @@ def test_backends_share_scene_names_but_not_scene_backend_pairs():
         match="scene 'card_deck' for backend 'mock'.*'mock_backend'.*'clashing_scenes'",
     ):
         load_plugins(extra=[clash], environ={})
+
+
+def test_broken_installed_plugin_exits_2_naming_it(tmp_path: Path):
+    """A package whose plugin module fails to import is named, with how to leave it out."""
+    site = tmp_path / "site"
+    dist = site / "trrg_broken-0.1.dist-info"
+    dist.mkdir(parents=True)
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: trrg-broken\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[trrg_bt]\nbroken = trrg_broken_plugin\n")
+    (site / "trrg_broken_plugin.py").write_text("import a_module_that_is_not_there\n")
+    out = subprocess.run([BIN / "trrg-nodes"], env=_env(site), capture_output=True, text=True)
+    assert out.returncode == 2
+    assert "plugin 'broken': ModuleNotFoundError" in out.stderr
+    assert f"{DISABLE_ENV}=broken" in out.stderr and "Traceback" not in out.stderr
+    ok = subprocess.run(
+        [BIN / "trrg-nodes"], env=_env(site, **{DISABLE_ENV: "broken"}), capture_output=True
+    )
+    assert ok.returncode == 0

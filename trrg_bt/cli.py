@@ -8,15 +8,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import pluggy
 import yaml
 
 from trrg_bt.errors import TreeError, TreeErrors, UsageError
+from trrg_bt.plugin_manager import DISABLE_ENV, PluginError
+from trrg_bt.registry import DuplicateNameError
 from trrg_bt.runner import EXIT_BAD_INPUT, EXIT_FAULT
 
 DEBUG_ENV = "TRRG_BT_DEBUG"  # set to 1 to see tracebacks of unexpected errors
@@ -43,13 +47,17 @@ def _guarded(main: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
         except UsageError as error:
             print(f"error: {error}", file=sys.stderr)
             return EXIT_BAD_INPUT
+        except (PluginError, DuplicateNameError, pluggy.PluginValidationError) as error:
+            print(f"error: {error}", file=sys.stderr)
+            print(f"(plugins can be left out with {DISABLE_ENV}=name,...)", file=sys.stderr)
+            return EXIT_BAD_INPUT
         except KeyboardInterrupt:
             print("interrupted", file=sys.stderr)
             return EXIT_FAULT
         except BrokenPipeError:  # output piped into `head` and the like: stop quietly
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
-            return 1
+            return EXIT_FAULT
         except Exception as error:
             if os.environ.get(DEBUG_ENV):
                 raise
@@ -80,6 +88,26 @@ def parse_set(items: Sequence[str]) -> dict[str, Any]:
     return values
 
 
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got '{text}'")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"seeds are 0 or more, got {value}")
+    return value
+
+
 def _existing_file(text: str) -> Path:
     path = Path(text)
     if not path.is_file():
@@ -98,9 +126,9 @@ def run_main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("tree", help="tree file (YAML)")
     parser.add_argument("--backend", help="sim (default when installed), mock or hardware")
     parser.add_argument("--scene", help="scene to set up (default: the tree file's 'scene')")
-    parser.add_argument("--seed", type=int, default=0, help="randomisation seed (default 0)")
-    parser.add_argument("--rate-hz", type=float, default=100.0, help="tick rate (default 100)")
-    parser.add_argument("--timeout-s", type=float, help="stop the run after this much run time")
+    parser.add_argument("--seed", type=_seed, default=0, help="randomisation seed (default 0)")
+    parser.add_argument("--rate-hz", type=_positive, default=100.0, help="tick rate (default 100)")
+    parser.add_argument("--timeout-s", type=_positive, help="stop the run after this much run time")
     parser.add_argument(
         "--set",
         action="append",
@@ -120,10 +148,6 @@ def run_main(argv: Sequence[str] | None = None) -> int:
         "--quiet", action="store_true", help="one-line progress instead of the tree"
     )
     args = parser.parse_args(argv)
-    if args.rate_hz <= 0:
-        raise UsageError("--rate-hz must be positive")
-    if args.timeout_s is not None and args.timeout_s <= 0:
-        raise UsageError("--timeout-s must be positive")
     plugins = load_plugins()
     options = LaunchOptions(
         tree=_existing_file(args.tree),

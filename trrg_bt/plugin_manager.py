@@ -5,6 +5,7 @@ A manager is built per run (and per test): there is no global plugin state.
 
 from __future__ import annotations
 
+import importlib.metadata
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -13,7 +14,7 @@ from typing import Any
 import pluggy
 
 from trrg_bt import hookspecs
-from trrg_bt.registry import NodeRegistry, Registry, SceneRegistry
+from trrg_bt.registry import DuplicateNameError, NodeRegistry, Registry, SceneRegistry
 
 ENTRY_POINT_GROUP = "trrg_bt"
 DISABLE_ENV = "TRRG_BT_DISABLE_PLUGINS"  # comma-separated plugin (entry-point) names
@@ -62,13 +63,33 @@ def make_manager(
     for name in disabled_plugins(environ):
         manager.set_blocked(name)
     if entry_points:
-        manager.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
+        _load_entry_points(manager)
     for plugin in extra:
         name = getattr(plugin, "__name__", None) or type(plugin).__name__
         if not manager.is_blocked(name):
             manager.register(plugin, name=name)
     manager.check_pending()
     return manager
+
+
+class PluginError(Exception):
+    """An installed plugin could not be loaded or registered something invalid."""
+
+
+def _load_entry_points(manager: pluggy.PluginManager) -> None:
+    """Load each plugin of the group; a broken one is reported by its entry-point name."""
+    for entry in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if manager.is_blocked(entry.name) or manager.get_plugin(entry.name) is not None:
+            continue
+        try:
+            plugin = entry.load()
+        except Exception as error:
+            raise PluginError(_broken(entry.name, f"{type(error).__name__}: {error}")) from error
+        manager.register(plugin, name=entry.name)
+
+
+def _broken(name: str, problem: str) -> str:
+    return f"plugin '{name}': {problem} (set {DISABLE_ENV}={name} to run without it)"
 
 
 def load_plugins(
@@ -88,6 +109,11 @@ def load_plugins(
         caller = getattr(manager.hook, hook_name)
         for impl in caller.get_hookimpls():  # in registration order
             registry.current_plugin = impl.plugin_name
-            impl.function(**{registry_name: registry})
+            try:
+                impl.function(**{registry_name: registry})
+            except DuplicateNameError:
+                raise
+            except Exception as error:
+                raise PluginError(_broken(impl.plugin_name, str(error))) from error
         registry.current_plugin = "<direct>"
     return plugins

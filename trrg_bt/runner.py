@@ -6,6 +6,7 @@ fault) goes through the same safe stop before the run returns.
 
 from __future__ import annotations
 
+import math
 import signal
 import threading
 import time
@@ -44,6 +45,14 @@ class RunConfig:
     rate_hz: float = 100.0
     timeout_s: float | None = None
     max_ticks: int | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise ValueError(f"rate_hz must be a positive number, got {self.rate_hz}")
+        if self.timeout_s is not None and not (
+            math.isfinite(self.timeout_s) and self.timeout_s > 0
+        ):
+            raise ValueError(f"timeout_s must be a positive number, got {self.timeout_s}")
 
 
 @dataclass
