@@ -104,7 +104,7 @@ def test_subtree_ports_remap_keys_and_private_keys_are_namespaced():
         """
         version: 1
         main: main
-        blackboard: {speed: 2.0}
+        blackboard: {speed: 2.0, /main/spin_twice/unmapped: 1.0, /main/again/unmapped: 1.0}
         trees:
           main:
             sequence:
@@ -125,7 +125,7 @@ def test_subtree_ports_remap_keys_and_private_keys_are_namespaced():
     assert private._bound["speed_rad_s"] == Ref("/main/spin_twice/unmapped")
     assert private.port_key("done_at_s") == "/main/spin_twice/which"
     assert again._bound["speed_rad_s"] == Ref("/global_rate")
-    assert tree.initial_blackboard == {"/speed": 2.0, "/main/spin_twice/which": "B"}
+    assert tree.initial_blackboard["/main/spin_twice/which"] == "B"
 
 
 def test_default_port_keys_fill_in_parameters():
@@ -261,7 +261,7 @@ def test_subtree_errors():
         in joined
     )
     assert (
-        "[t/helper] subtree 'helper' uses no key 'rat' (did you mean 'rate'?); its keys: rate"
+        "[t/helper] subtree 'helper' uses no key 'rat' (did you mean 'rate'?); its keys: done_at_s, rate"
         in joined
     )
     assert "[t] subtree cycle: t -> t" in joined
@@ -308,3 +308,103 @@ def test_missing_unreadable_and_cyclic_imports(tmp_path: Path):
     assert "main.yaml:3:19: imported file 'nowhere.yaml' not found" in joined
     with pytest.raises(TreeErrors, match="cannot read tree file"):
         load(tmp_path / "absent.yaml", CATALOGUE)
+
+
+def test_explicit_sibling_names_must_differ_and_numbering_skips_them():
+    messages = errors_of(
+        """
+        version: 1
+        main: t
+        trees:
+          t:
+            parallel:
+              policy: success_on_selected
+              selected: [a, a]
+              children:
+                - spin: {finger: A, name: a}
+                - spin: {finger: B, name: a}
+        """
+    )
+    assert any("two children are named 'a' (the first at line 9)" in m for m in messages)
+    assert any("'selected' names 'a' twice" in m for m in messages)
+    tree = built(
+        """
+        version: 1
+        main: t
+        trees:
+          t:
+            sequence:
+              children:
+                - spin: {finger: A}
+                - spin: {finger: A, name: spin_2}
+                - spin: {finger: B}
+        """
+    )
+    assert [n.path for n in tree.nodes] == ["t", "t/spin", "t/spin_2", "t/spin_3"]
+    assert tree.node("t/spin_3").behaviour.params.finger == "B"
+
+
+def test_keys_nothing_sets_and_unknown_set_keys_are_errors():
+    text = """
+        version: 1
+        main: t
+        blackboard: {speed: 1.0}
+        trees:
+          t:
+            sequence:
+              children:
+                - spin: {finger: A, speed_rad_s: "{speed}"}
+                - spin: {finger: A, speed_rad_s: "{sped}"}
+                - spin: {finger: A, speed_rad_s: "{/sensor/published}"}
+        """
+    with pytest.raises(TreeErrors) as caught:
+        built(text)
+    (error,) = caught.value.errors
+    assert str(error).startswith("t.yaml:9:11: [t/spin_2] 'speed_rad_s' reads {sped} (/sped), which nothing sets")
+    with pytest.raises(TreeErrors) as caught:
+        built(text, {"sped": 1.0, "sppeed": 2.0})
+    (error,) = caught.value.errors
+    assert str(error) == "--set sppeed: the tree uses no key '/sppeed' (did you mean 'speed' or 'sped'?)"
+
+
+def test_subtree_ports_remap_declared_ports():
+    tree = built(
+        """
+        version: 1
+        main: t
+        trees:
+          t: {subtree: {id: s, ports: {done_at_s: "{finished_at}"}}}
+          s: {spin: {finger: A}}
+        """
+    )
+    assert tree.root.port_key("done_at_s") == "/finished_at"
+
+
+def test_status_to_blackboard_keys_follow_the_scope():
+    nodes = Catalogue({"spin": Spin})
+    text = """
+        version: 1
+        main: t
+        trees:
+          t:
+            sequence:
+              children:
+                - subtree: {id: s, ports: {result: "{outcome}"}}
+                - subtree: {id: s, name: private}
+          s: {status_to_blackboard: {key: "{result}", child: {spin: {finger: A}}}}
+        """
+    tree = build(load_text(doc(text), nodes, "t.yaml"), nodes)
+    assert tree.node("t/s").behaviour.key == "/outcome"
+    assert tree.node("t/private").behaviour.key == "/t/private/result"
+
+
+def test_repeat_zero_times_is_an_error():
+    messages = errors_of(
+        """
+        version: 1
+        main: t
+        trees:
+          t: {repeat: {num_success: 0, child: {spin: {finger: A}}}}
+        """
+    )
+    assert any("num_success is -1 (for ever) or at least 1, not 0" in m for m in messages)

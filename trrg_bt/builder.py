@@ -14,7 +14,7 @@ import py_trees
 
 from trrg_bt.blackboard import Ref
 from trrg_bt.built_tree import BuiltTree, TreeNode
-from trrg_bt.errors import TreeError, TreeErrors
+from trrg_bt.errors import TreeError, TreeErrors, did_you_mean
 from trrg_bt.loader import Catalogue, Document, KeyRef, NodeSpec, absolute_key
 from trrg_bt.node import Action
 from trrg_bt.params import ParamValueError, coerce
@@ -24,11 +24,17 @@ from trrg_bt.params import ParamValueError, coerce
 class Scope:
     prefix: str
     remap: dict[str, str] = field(default_factory=dict)
+    absolute: set[str] = field(default_factory=set)  # `{/keys}` written in YAML, shared
 
     def resolve(self, key: str) -> str:
         if key.startswith("/"):
+            self.absolute.add(key)
             return key
         return self.remap.get(key, self.prefix + key)
+
+    def inner(self, prefix: str) -> Scope:
+        """The scope of a subtree used inside this one."""
+        return Scope(prefix, absolute=self.absolute)
 
 
 def build(
@@ -45,10 +51,11 @@ def build(
     builder = _Builder(document, catalogue)
     builder.initial.update(document.blackboard)
     root_spec = document.trees[document.main].root
-    root = builder.node(root_spec, Scope("/"), root_spec.path, depth=0)
-    for key, value in (overrides or {}).items():
-        builder.initial[absolute_key(key)] = value
+    scope = Scope("/")
+    root = builder.node(root_spec, scope, root_spec.path, depth=0)
+    builder.set_overrides(overrides or {})
     builder.check_bound_values()
+    builder.check_unwritten_keys(scope.absolute)
     if builder.errors:
         raise TreeErrors(builder.errors)
     return BuiltTree(
@@ -68,6 +75,8 @@ class _Builder:
         self.initial: dict[str, Any] = {}
         self.errors: list[TreeError] = []
         self._leaves: list[tuple[Action, NodeSpec]] = []
+        self.read_keys: set[str] = set()  # every key a node reads or writes
+        self.written_keys: set[str] = set()  # keys some node writes (outputs)
 
     def node(
         self, spec: NodeSpec, scope: Scope, path: str, depth: int
@@ -84,8 +93,13 @@ class _Builder:
                 for child in spec.children
             ]
             control = self.catalogue.controls[spec.type_name]
-            params = control.Params(**spec.params)
-            behaviour = control.build(spec.name, params, children)
+            values = dict(spec.params)
+            for name in control.key_params:
+                if name in values:
+                    values[name] = scope.resolve(values[name])
+                    self.written_keys.add(values[name])
+                    self.read_keys.add(values[name])
+            behaviour = control.build(spec.name, control.Params(**values), children)
         self.nodes[slot] = TreeNode(path, depth, spec.type_name, behaviour)
         return behaviour
 
@@ -99,6 +113,9 @@ class _Builder:
             p.name: scope.resolve(p.default_key or p.name) for p in (*cls.inputs, *cls.outputs)
         }
         ports.update({k: scope.resolve(v.key) for k, v in spec.ports.items()})
+        self.read_keys |= {k for k in ports.values() if "{" not in k}
+        self.read_keys |= {ref.key for ref in params.values() if isinstance(ref, Ref)}
+        self.written_keys |= {ports[p.name] for p in cls.outputs}
         try:
             behaviour = cls(name=spec.name, path=path, params=params, ports=ports)
         except (TypeError, ValueError) as error:
@@ -111,7 +128,7 @@ class _Builder:
         self, spec: NodeSpec, scope: Scope, path: str, depth: int
     ) -> py_trees.behaviour.Behaviour:
         tree = self.document.trees[spec.subtree_id]
-        inner = Scope("/" + path + "/")
+        inner = scope.inner("/" + path + "/")
         for port, value in spec.subtree_ports.items():
             if isinstance(value, KeyRef):
                 inner.remap[port] = scope.resolve(value.key)
@@ -119,6 +136,40 @@ class _Builder:
                 self.initial[inner.resolve(port)] = value
         root = _named(tree.root, spec.name)
         return self.node(root, inner, path, depth)
+
+    def set_overrides(self, overrides: Mapping[str, Any]) -> None:
+        """`--set` values; a key the tree never uses is a mistake worth stopping for."""
+        known = self.read_keys | set(self.initial)
+        for key, value in overrides.items():
+            full = absolute_key(key)
+            if full not in known:
+                names = sorted(k.lstrip("/") for k in known)
+                hint = did_you_mean(key.lstrip("/"), names)
+                self.errors.append(
+                    TreeError(None, f"--set {key}: the tree uses no key '{full}'{hint}")
+                )
+            self.initial[full] = value
+
+    def check_unwritten_keys(self, absolute: set[str]) -> None:
+        """A `{key}` of the tree that nothing sets would fail when its node starts.
+
+        Keys written as `{/absolute}` are left alone: sensors and the runner write those.
+        """
+        available = set(self.initial) | self.written_keys | absolute
+        for behaviour, spec in self._leaves:
+            for name, value in spec.params.items():
+                if isinstance(value, KeyRef) and not value.is_absolute:
+                    key = behaviour._bound[name].key
+                    if key not in available:
+                        self.errors.append(
+                            TreeError(
+                                spec.loc,
+                                f"'{name}' reads {{{value.key}}} ({key}), which nothing sets:"
+                                " give it under 'blackboard:', with --set, or through a"
+                                " subtree port",
+                                behaviour.path,
+                            )
+                        )
 
     def check_bound_values(self) -> None:
         """Values known before the run (defaults, --set, port literals) must fit their params."""

@@ -22,6 +22,7 @@ class ControlType:
     doc: str
     Params: type
     build: Build  # (name, params, children) -> py_trees node
+    key_params: tuple[str, ...] = ()  # parameters naming blackboard keys, scope-resolved
 
     def param_specs(self) -> tuple[ParamSpec, ...]:
         return param_specs(self.Params)

@@ -125,12 +125,18 @@ class DurationParams:
 
 @dataclass(frozen=True)
 class RetryParams:
-    num_failures: int = param("failures tolerated before failing", 3, range=(1, None))
+    num_failures: int = param(
+        "tries: the retry fails when the child has failed this many times", 3, range=(1, None)
+    )
 
 
 @dataclass(frozen=True)
 class RepeatParams:
     num_success: int = param("successes needed; -1 repeats for ever", -1, range=(-1, None))
+
+    def __post_init__(self) -> None:
+        if self.num_success == 0:
+            raise ValueError("num_success is -1 (for ever) or at least 1, not 0")
 
 
 @dataclass(frozen=True)
@@ -151,7 +157,7 @@ class WaitForStatusParams:
 
 @dataclass(frozen=True)
 class StatusKeyParams:
-    key: str = param("blackboard key (absolute, e.g. /grasp_status) to write the status to")
+    key: str = param("blackboard key to write the status to (a key of the tree, or /absolute)")
 
 
 def _wrap(cls):
@@ -236,6 +242,7 @@ TYPES = (
         "write the child's status to a blackboard key",
         StatusKeyParams,
         lambda n, p, c: StatusToBlackboard(n, c[0], p.key),
+        key_params=("key",),
     ),
     _simple("inverter", "swap SUCCESS and FAILURE", _pd.Inverter),
     _simple("force_success", "turn FAILURE into SUCCESS", _pd.FailureIsSuccess),

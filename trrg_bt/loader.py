@@ -237,14 +237,18 @@ class _Loader:
         if not body.is_map:
             self.error(
                 body.loc,
-                f"the body of '{type_name}' must be a mapping of parameters, got {body.value!r}",
+                f"the body of '{type_name}' must be a mapping of parameters, got {body.plain()!r}",
                 provisional,
             )
             return None
         custom = body.value.get("name")
         if custom is not None:
             if not isinstance(custom.value, str) or not _NAME.match(custom.value):
-                self.error(custom.loc, "a node name is a plain name (letters, digits, _ or -)")
+                self.error(
+                    custom.loc,
+                    f"a node name is a plain name (letters, digits, _ or -): {custom.plain()!r}",
+                    parent_path or None,
+                )
             elif name is None:
                 name = custom.value
         node_name = name or type_name
@@ -280,6 +284,7 @@ class _Loader:
             else:
                 self._unknown_key(key, key_loc, path, cls.type_name, specs, {*ports, "name"})
         self._missing(specs, body.value, loc, path, cls.type_name)
+        self._check_together(cls.Params, node.params, loc, path, cls.type_name)
         return node
 
     def _control(
@@ -293,7 +298,9 @@ class _Loader:
                 continue
             if key in specs:
                 parsed = self._param(specs[key], value, path)
-                if isinstance(parsed, KeyRef):
+                if isinstance(parsed, KeyRef) and key in control.key_params:
+                    node.params[key] = parsed.key  # a key either way: `{k}` or `k`
+                elif isinstance(parsed, KeyRef):
                     self.error(value.loc, f"'{key}' of a {control.kind} must be a literal", path)
                 elif parsed is not _INVALID:
                     node.params[key] = parsed
@@ -316,9 +323,15 @@ class _Loader:
                         {"name", structural},
                     )
         self._missing(specs, body.value, loc, path, control.type_name)
+        self._check_together(control.Params, node.params, loc, path, control.type_name)
         node.children = self._children(body, structural, loc, path, control)
         if control.type_name == "parallel":
             names = [child.name for child in node.children]
+            chosen = list(node.params.get("selected", ()))
+            for twice in sorted({n for n in chosen if chosen.count(n) > 1}):
+                self.error(
+                    body.key_locs.get("selected", loc), f"'selected' names '{twice}' twice", path
+                )
             for selected in node.params.get("selected", ()):
                 if selected not in names:
                     hint = did_you_mean(str(selected), names)
@@ -353,36 +366,59 @@ class _Loader:
                 raw.loc, f"'{control.type_name}' decorates one 'child' node, not a list", path
             )
             return []
-        wanted = [self._intended_name(item) for item in items]
         children: list[NodeSpec] = []
-        taken: dict[str, int] = {}
-        for item, name in zip(items, wanted, strict=True):
-            if name is not None:
-                count = taken.get(name, 0) + 1
-                taken[name] = count
-                if count > 1:
-                    name = f"{name}_{count}"
+        for item, name in zip(items, self._sibling_names(items, path), strict=True):
             child = self._node(item, parent_path=path, name=name)
             if child is not None:
                 children.append(child)
         return children
 
+    def _sibling_names(self, items: list[Located], path: str) -> list[str | None]:
+        """Unique names for siblings: explicit `name:`s as given (twice is an error), the
+        rest their type or subtree id, numbered `_2`, `_3`... past names already taken."""
+        wanted = [self._intended_name(item) for item in items]
+        explicit: dict[str, Location] = {}
+        for item, (name, given) in zip(items, wanted, strict=True):
+            if given and name is not None:
+                if name in explicit:
+                    self.error(
+                        item.loc,
+                        f"two children are named '{name}' (the first at line"
+                        f" {explicit[name].line}); names of siblings must differ",
+                        path,
+                    )
+                explicit.setdefault(name, item.loc)
+        taken = set(explicit)
+        names: list[str | None] = []
+        for name, given in wanted:
+            if name is None or given:
+                names.append(name)
+                continue
+            unique, count = name, 1
+            while unique in taken:
+                count += 1
+                unique = f"{name}_{count}"
+            taken.add(unique)
+            names.append(unique)
+        return names
+
     @staticmethod
-    def _intended_name(item: Located) -> str | None:
-        """The name a child node will get: `name:`, a subtree's id, or its type."""
+    def _intended_name(item: Located) -> tuple[str | None, bool]:
+        """The name a child asks for (`name:`, a subtree's id, or its type), and whether
+        it was given explicitly with `name:`."""
         if isinstance(item.value, str):
-            return item.value
+            return item.value, False
         if not (item.is_map and len(item.value) == 1):
-            return None
+            return None, False
         type_name, body = next(iter(item.value.items()))
         if body.is_map:
             custom = body.value.get("name")
             if custom is not None and isinstance(custom.value, str):
-                return custom.value
+                return custom.value, True
             tree_id = body.value.get("id")
             if type_name == "subtree" and tree_id is not None and isinstance(tree_id.value, str):
-                return tree_id.value
-        return type_name
+                return tree_id.value, False
+        return type_name, False
 
     def _subtree(self, body: Located, loc: Location, path: str, name: str) -> NodeSpec | None:
         node = NodeSpec("subtree", "subtree", name, path, loc)
@@ -470,6 +506,19 @@ class _Loader:
                 unit = f" ({spec.unit})" if spec.unit else ""
                 self.error(loc, f"'{type_name}' needs '{spec.name}'{unit}: {spec.doc}", path)
 
+    def _check_together(
+        self, params_cls: type, params: dict[str, Any], loc: Location, path: str, type_name: str
+    ) -> None:
+        """Rules across parameters (the declaration's __post_init__), once all are literal."""
+        if any(isinstance(v, KeyRef) for v in params.values()):
+            return  # checked when the node starts, with the blackboard's values
+        try:
+            params_cls(**params)
+        except TypeError:
+            pass  # a missing or unknown parameter, already reported
+        except ValueError as error:
+            self.error(loc, f"'{type_name}': {error}", path)
+
     def _optional_str(self, values: dict[str, Located], key: str) -> str | None:
         item = values.get(key)
         if item is None:
@@ -502,7 +551,7 @@ class _Loader:
                             node.path,
                         )
                     continue
-                free = free_keys(self.trees, node.subtree_id)
+                free = free_keys(self.trees, node.subtree_id, self.catalogue)
                 for port in node.subtree_ports:
                     if port not in free:
                         hint = did_you_mean(port, free)
@@ -533,13 +582,26 @@ def _walk(node: NodeSpec):
         yield from _walk(child)
 
 
-def free_keys(trees: dict[str, TreeDef], tree_id: str) -> set[str]:
-    """Relative blackboard keys a tree reads or writes: what its ports can remap."""
+def free_keys(trees: dict[str, TreeDef], tree_id: str, catalogue: Catalogue) -> set[str]:
+    """Relative blackboard keys a tree reads or writes: what its ports can remap.
+
+    They are the `{key}`s written in it, the keys its control nodes write, and the
+    relative default keys of its nodes' declared ports.
+    """
     keys: set[str] = set()
     for node in _walk(trees[tree_id].root):
         values = [*node.params.values(), *node.ports.values(), *node.subtree_ports.values()]
         keys |= {v.key for v in values if isinstance(v, KeyRef) and not v.is_absolute}
-    return keys
+        control = catalogue.controls.get(node.type_name)
+        if control is not None:
+            keys |= {node.params[p] for p in control.key_params if p in node.params}
+        leaf = catalogue.leaves.get(node.type_name) if node.kind == "action" else None
+        if leaf is not None:
+            for port in (*leaf.inputs, *leaf.outputs):
+                default = port.default_key or port.name
+                if port.name not in node.ports and not default.startswith("/"):
+                    keys.add(default)
+    return {k for k in keys if not k.startswith("/")}
 
 
 def _subtree_cycle(trees: dict[str, TreeDef], tree_id: str, chain: list[str]) -> list[str]:

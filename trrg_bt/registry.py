@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 T = TypeVar("T")
+_PLAIN_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
 class DuplicateNameError(Exception):
@@ -81,9 +83,16 @@ class NodeRegistry(Registry[type]):
                 f"plugin '{self.current_plugin}' registered {cls!r} as a node type;"
                 " node types subclass trrg_bt.node.Action"
             )
+        from trrg_bt.control import control_types
+
         type_name = name or cls.type_name
-        if not type_name:
-            raise ValueError(f"{cls.__qualname__} has no type_name")
+        if not type_name or not _PLAIN_NAME.match(type_name):
+            raise ValueError(
+                f"{cls.__qualname__}: type_name {type_name!r} must be a plain name"
+                " (a letter or _, then letters, digits or _)"
+            )
+        if type_name in control_types() or type_name == "subtree":
+            raise ValueError(f"{cls.__qualname__}: '{type_name}' is a core node type")
         param_specs(cls.Params)  # a bad declaration fails here, naming the class
         super().add(type_name, cls)
 
