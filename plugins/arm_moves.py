@@ -12,26 +12,18 @@ from dataclasses import dataclass
 import numpy as np
 from py_trees.common import Status
 
-from trrg_bt.hal import Pose
+from trrg_bt.hal import (
+    MAX_TCP_ACCEL_M_S2,
+    MAX_TCP_ROTATION_SPEED_RAD_S,
+    MAX_TCP_SPEED_M_S,
+    Pose,
+)
 from trrg_bt.params import ParamValueError, param
+from trrg_bt.rotations import rotation_matrix
 
 from .base import ARM_STATE, TimedAction, arm_state, run_ends
 
-MAX_TCP_SPEED_M_S = 1.0  # UR5e tool speed with a hand attached, kept conservative
-MAX_TCP_ACCEL_M_S2 = 2.0
-MAX_WRIST_SPEED_RAD_S = math.pi  # UR5e wrist joints: 180 deg/s
 MAX_OFFSET_M = 1.0  # about the UR5e's reach
-
-
-def rotation_matrix(rotation_rad: tuple[float, float, float]) -> np.ndarray:
-    """The 3x3 rotation of a rotation vector (axis * angle), as the UR controller uses."""
-    vector = np.asarray(rotation_rad, dtype=float)
-    angle = float(np.linalg.norm(vector))
-    if angle < 1e-12:
-        return np.eye(3)
-    x, y, z = vector / angle
-    cross = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + math.sin(angle) * cross + (1.0 - math.cos(angle)) * cross @ cross
 
 
 def rotation_between_rad(a: Pose, b: Pose) -> float:
@@ -128,7 +120,9 @@ class RotateWrist(TimedAction):
         angle_rad: float = param(
             "turn relative to the current wrist angle", range=(-2 * math.pi, 2 * math.pi)
         )
-        speed_rad_s: float = param("wrist joint speed", 0.5, range=(0.01, MAX_WRIST_SPEED_RAD_S))
+        speed_rad_s: float = param(
+            "wrist joint speed", 0.5, range=(0.01, MAX_TCP_ROTATION_SPEED_RAD_S)
+        )
         tolerance_rad: float = param(
             "how close to the turned orientation counts as there", 0.01, range=(0.0, None)
         )

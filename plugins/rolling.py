@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from py_trees.common import Status
 
-from trrg_bt.hal import FINGERS, PIVOT_LIMIT_RAD
+from trrg_bt.hal import FINGERS, MAX_ROLLER_SPEED_RAD_S, PIVOT_LIMIT_RAD
 from trrg_bt.node import Action
 from trrg_bt.params import ParamValueError, param
 
@@ -24,8 +24,6 @@ from .base import (
     hand_state,
     run_ends,
 )
-
-MAX_ROLLER_SPEED_RAD_S = 10.0  # about 95 rpm, 0.2 m/s at the 20 mm roller surface
 
 
 class Roll(TimedAction):

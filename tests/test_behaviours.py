@@ -15,7 +15,6 @@ from py_trees.common import Status
 from trrg_bt import testing
 from trrg_bt.builder import build
 from trrg_bt.drivers.mock.config import ShearStep, TactileConfig, TactileScript
-from trrg_bt.drivers.mock.kinematics import rotation_angle, rotation_matrix
 from trrg_bt.errors import TreeErrors
 from trrg_bt.hal import MAX_GRIP_POSITION_M, Pose
 from trrg_bt.launch import catalogue
@@ -27,6 +26,7 @@ from trrg_bt.plugins.grip import Grasp, Release
 from trrg_bt.plugins.rolling import Pivot, Roll, StopRollers
 from trrg_bt.plugins.tactile_events import ContactDetected, WatchShearTransient
 from trrg_bt.plugins.timing import Wait
+from trrg_bt.rotations import rotation_angle, rotation_matrix
 from trrg_bt.testing import BehaviourRun, run_behaviour
 
 TICK_S = 0.01  # run_behaviour's default 100 Hz

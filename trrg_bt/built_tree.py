@@ -26,6 +26,25 @@ class BuiltTree:
     scene: str | None = None
     source: str = ""
 
+    @classmethod
+    def from_root(cls, root: py_trees.behaviour.Behaviour) -> BuiltTree:
+        """A tree of behaviours built by hand in Python (tests, benchmarks).
+
+        The root's path is its `path` attribute (trrg_bt nodes) or its name; below it,
+        paths are made of names.
+        """
+        nodes = []
+
+        def visit(node: py_trees.behaviour.Behaviour, depth: int, parent: str) -> None:
+            path = f"{parent}/{node.name}" if parent else getattr(node, "path", node.name)
+            type_name = getattr(node, "type_name", "") or type(node).__name__
+            nodes.append(TreeNode(path, depth, type_name, node))
+            for child in node.children:
+                visit(child, depth + 1, path)
+
+        visit(root, 0, "")
+        return cls(root=root, nodes=nodes)
+
     def path_of(self, behaviour: py_trees.behaviour.Behaviour) -> str:
         return self._paths()[id(behaviour)]
 

@@ -5,6 +5,7 @@ The CLI and tests both start runs through here, so they cannot drift apart.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,8 +37,11 @@ class LaunchOptions:
     sets: Mapping[str, Any] = field(default_factory=dict)
 
 
-def catalogue(plugins: Plugins) -> Catalogue:
-    return Catalogue({name: plugins.nodes[name] for name in plugins.nodes})
+def catalogue(plugins: Plugins, extra_nodes: Iterable[type] = ()) -> Catalogue:
+    """The node types trees may use: the plugins' and `extra_nodes` (tests add theirs)."""
+    leaves = {name: plugins.nodes[name] for name in plugins.nodes}
+    leaves.update({cls.type_name: cls for cls in extra_nodes})
+    return Catalogue(leaves)
 
 
 def load_tree(path: Path, plugins: Plugins, sets: Mapping[str, Any] | None = None) -> BuiltTree:
@@ -56,9 +60,18 @@ def default_backend(plugins: Plugins) -> str:
 
 
 def make_backend(
-    plugins: Plugins, name: str | None, scene: str | None, seed: int, rate_hz: float
+    plugins: Plugins,
+    name: str | None,
+    scene: str | None,
+    seed: int,
+    rate_hz: float,
+    **overrides: Any,
 ) -> Backend:
-    """The backend `name` (or the default) set up with `scene` built from `seed`."""
+    """The backend `name` (or the default) set up with `scene` built from `seed`.
+
+    `overrides` replace fields of the scene's config (tests use this to script signals
+    or inject faults).
+    """
     name = name or default_backend(plugins)
     if name not in plugins.backends:
         hint = did_you_mean(name, plugins.backends)
@@ -76,6 +89,10 @@ def make_backend(
             config = plugins.scenes[scene].build(name, seed)
         except KeyError as error:
             raise UsageError(str(error.args[0])) from None
+        if overrides:
+            config = dataclasses.replace(config, **overrides)
+    elif overrides:
+        raise ValueError("config overrides need a scene to override")
     return backend_cls(BackendOptions(seed=seed, scene=scene, scene_config=config, rate_hz=rate_hz))
 
 

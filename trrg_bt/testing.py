@@ -7,7 +7,6 @@ runner, sensors included, so a behaviour test is a few lines.
 
 from __future__ import annotations
 
-import dataclasses
 import textwrap
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, NamedTuple
@@ -15,12 +14,12 @@ from typing import Any, NamedTuple
 import py_trees
 import pytest
 
-from trrg_bt.backend import Backend, BackendOptions
+from trrg_bt import launch
+from trrg_bt.backend import Backend
 from trrg_bt.blackboard import Blackboard
 from trrg_bt.builder import build
-from trrg_bt.built_tree import BuiltTree, TreeNode
-from trrg_bt.launch import make_sensors
-from trrg_bt.loader import Catalogue, load_text
+from trrg_bt.built_tree import BuiltTree
+from trrg_bt.loader import load_text
 from trrg_bt.plugin_manager import Plugins, load_plugins
 from trrg_bt.runner import RunConfig, RunObserver, RunResult, run_tree
 
@@ -41,15 +40,7 @@ def make_backend(
     **overrides: Any,
 ) -> Backend:
     """A started backend for `scene` built with `seed`; `overrides` replace config fields."""
-    config = None
-    if scene is not None:
-        config = plugins.scenes[scene].build(backend, seed)
-        if overrides:
-            config = dataclasses.replace(config, **overrides)
-    elif overrides:
-        raise ValueError("config overrides need a scene to override")
-    options = BackendOptions(seed=seed, scene=scene, scene_config=config, rate_hz=rate_hz)
-    instance = plugins.backends[backend](options)
+    instance = launch.make_backend(plugins, backend, scene, seed, rate_hz, **overrides)
     instance.start()
     return instance
 
@@ -68,16 +59,7 @@ def run_behaviour(
 
     The run ends when the behaviour does, or at `timeout_s` (simulated) / `max_ticks`.
     """
-    nodes = [
-        TreeNode(
-            getattr(node, "path", node.name),
-            _depth(node, behaviour),
-            getattr(node, "type_name", "") or type(node).__name__,
-            node,
-        )
-        for node in behaviour.iterate()
-    ]
-    tree = BuiltTree(root=behaviour, nodes=nodes)
+    tree = BuiltTree.from_root(behaviour)
     config = RunConfig(rate_hz=rate_hz, timeout_s=timeout_s, max_ticks=max_ticks)
     return _run(tree, backend, plugins, config, observers, controllers)
 
@@ -94,9 +76,7 @@ def run_yaml(
 ) -> BehaviourRun:
     """Load a tree from YAML text (plus `extra_nodes` under test) and run it on `backend`."""
     plugins = plugins if plugins is not None else load_plugins()
-    leaves = {name: plugins.nodes[name] for name in plugins.nodes}
-    leaves.update({cls.type_name: cls for cls in extra_nodes})
-    catalogue = Catalogue(leaves)
+    catalogue = launch.catalogue(plugins, extra_nodes)
     tree = build(load_text(textwrap.dedent(text), catalogue, "<test>"), catalogue, sets)
     config = RunConfig(rate_hz=rate_hz, timeout_s=timeout_s)
     return _run(tree, backend, plugins, config, observers, None)
@@ -105,17 +85,9 @@ def run_yaml(
 def _run(tree, backend, plugins, config, observers, controllers) -> BehaviourRun:
     plugins = plugins if plugins is not None else load_plugins()
     blackboard = Blackboard()
-    result = run_tree(
-        tree, backend, make_sensors(plugins, backend), config, observers, controllers, blackboard
-    )
+    sensors = launch.make_sensors(plugins, backend)
+    result = run_tree(tree, backend, sensors, config, observers, controllers, blackboard)
     return BehaviourRun(result, blackboard)
-
-
-def _depth(node: py_trees.behaviour.Behaviour, root: py_trees.behaviour.Behaviour) -> int:
-    depth = 0
-    while node is not root and node.parent is not None:
-        node, depth = node.parent, depth + 1
-    return depth
 
 
 @pytest.fixture

@@ -12,7 +12,16 @@ from typing import Any
 
 import numpy as np
 
-from trrg_bt.hal import Arm, ArmState, Clock, Pose
+from trrg_bt.hal import (
+    MAX_TCP_ACCEL_M_S2,
+    MAX_TCP_ROTATION_SPEED_RAD_S,
+    MAX_TCP_SPEED_M_S,
+    Arm,
+    ArmState,
+    Clock,
+    Pose,
+)
+from trrg_bt.rotations import rotation_angle, rotation_matrix, rotation_vector
 
 from .command_log import CommandLog
 from .kinematics import (
@@ -21,17 +30,11 @@ from .kinematics import (
     move_toward_vector,
     rotate_about_z,
     rotate_toward,
-    rotation_angle,
-    rotation_matrix,
-    rotation_vector,
 )
 
 # Chosen limits, documented rather than measured: the UR5e data sheet gives a typical
 # TCP speed of 1 m/s and wrist joints of 180 deg/s; commands above these are clamped.
-MAX_TCP_SPEED_M_S = 1.0
-MAX_TCP_ACCEL_M_S2 = 5.0
 MAX_STOP_DECEL_M_S2 = 20.0
-MAX_TCP_ROTATION_SPEED_RAD_S = math.pi
 REACH_M = 0.85  # from the base origin; targets beyond it are refused
 
 

@@ -10,11 +10,12 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
-from trrg_bt.hal import FINGERS, MAX_GRIP_POSITION_M, Pose
+from trrg_bt.hal import FINGERS, MAX_GRIP_POSITION_M, MAX_ROLLER_SPEED_RAD_S, Pose
+from trrg_bt.roller_geometry import RollerGeometry
 
 from .faults import Fault
 
-ROLLER_RADIUS_M = 0.020  # at mid-length; the rolling relations use it
+ROLLER_RADIUS_M = RollerGeometry().mid_radius_m  # the rolling relations use mid-length
 
 Vector2 = tuple[float, float]
 
@@ -25,7 +26,7 @@ class HandLimits:
 
     grip_speed_m_s: float = 0.1  # base joint, per finger
     pivot_speed_rad_s: float = 3.0
-    roller_max_speed_rad_s: float = 10.0
+    roller_max_speed_rad_s: float = MAX_ROLLER_SPEED_RAD_S
     roller_radius_m: float = ROLLER_RADIUS_M
     fingertip_z_m: float = 0.20  # TCP to a roller's lowest point, along tool z
     hold_force_n: float = 0.5  # grip force on both fingers that counts as holding
