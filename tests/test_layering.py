@@ -33,23 +33,34 @@ def test_importing_every_core_module_loads_no_sdk():
     subprocess.run([sys.executable, "-c", script], check=True)
 
 
-def _imports(folder: Path) -> set[str]:
+def _imports(folder: Path, package: str) -> set[str]:
+    """Every module the files of `folder` (importable as `package`) import, resolved."""
     names = set()
     for path in folder.rglob("*.py"):
+        here = [*package.split("."), *path.relative_to(folder).parent.parts]
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
                 names |= {alias.name for alias in node.names}
-            elif isinstance(node, ast.ImportFrom) and node.module:
-                names.add(node.module)
+            elif isinstance(node, ast.ImportFrom):
+                base = here[: len(here) - node.level + 1] if node.level else []
+                module = ".".join([*base, *([node.module] if node.module else [])])
+                names.add(module)
+                names |= {f"{module}.{alias.name}" for alias in node.names}
     return names
 
 
 def test_behaviours_import_no_driver_or_sdk():
-    imported = _imports(ROOT / "plugins")
+    imported = _imports(ROOT / "plugins", "trrg_bt.plugins")
     assert not [n for n in imported if n.startswith("trrg_bt.drivers")]
     assert not [n for n in imported if n.split(".")[0] in SDKS]
 
 
 def test_sensors_import_no_driver_or_behaviour():
-    imported = _imports(ROOT / "sensors")
+    imported = _imports(ROOT / "sensors", "trrg_bt.sensors")
     assert not [n for n in imported if n.startswith(("trrg_bt.drivers", "trrg_bt.plugins"))]
+
+
+def test_the_import_check_sees_relative_and_package_imports(tmp_path: Path):
+    (tmp_path / "a.py").write_text("from ..drivers import mock\nfrom trrg_bt import drivers\n")
+    imported = _imports(tmp_path, "trrg_bt.plugins")
+    assert "trrg_bt.drivers.mock" in imported and "trrg_bt.drivers" in imported
