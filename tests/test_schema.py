@@ -42,6 +42,12 @@ def test_schema_rejects_what_the_loader_rejects(schema):
     assert not validator.is_valid(bad_range)
     assert not validator.is_valid(missing)
     assert validator.is_valid(good)
+    numeric_text = {"version": 1, "main": "t", "trees": {"t": {"wait": {"duration_s": "1e-3"}}}}
+    assert validator.is_valid(numeric_text)  # YAML 1.1 reads 1e-3 as a string; so does the loader
+    offsets = {"move_linear": {"offset_m": ["1 mm", 0, 0]}}
+    assert validator.is_valid({"version": 1, "main": "t", "trees": {"t": offsets}})
+    slash = {"wait": {"duration_s": 1, "name": "a/b"}}
+    assert not validator.is_valid({"version": 1, "main": "t", "trees": {"t": slash}})
 
 
 def test_parameter_docs_carry_units_and_defaults(schema):

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
-_REF = re.compile(r"^\{\s*(/?[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*)\s*\}$")
+REF = re.compile(r"^\{\s*(/?[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*)\s*\}$")
 
 
 @dataclass(frozen=True)
@@ -28,7 +28,7 @@ def ref_name(value: Any) -> str | None:
     """The key named by a `{key}` string, or None if `value` is not a reference."""
     if not isinstance(value, str):
         return None
-    match = _REF.match(value)
+    match = REF.match(value)
     return match.group(1) if match else None
 
 

@@ -21,7 +21,7 @@ from trrg_bt.yaml_source import Located, parse
 
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = ("version", "main", "trees", "imports", "scene", "blackboard", "description")
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")
+NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")  # tree ids and node names
 
 
 @dataclass(frozen=True)
@@ -198,7 +198,7 @@ class _Loader:
 
     # --- trees and nodes -------------------------------------------------------------
     def _add_tree(self, tree_id: str, body: Located, loc: Location) -> None:
-        if not _NAME.match(str(tree_id)):
+        if not NAME.match(str(tree_id)):
             self.error(loc, f"tree id '{tree_id}' must be a plain name (letters, digits, _ or -)")
             return
         if tree_id in self.declared:
@@ -243,7 +243,7 @@ class _Loader:
             return None
         custom = body.value.get("name")
         if custom is not None:
-            if not isinstance(custom.value, str) or not _NAME.match(custom.value):
+            if not isinstance(custom.value, str) or not NAME.match(custom.value):
                 self.error(
                     custom.loc,
                     f"a node name is a plain name (letters, digits, _ or -): {custom.plain()!r}",

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from typing import Any
 
-from trrg_bt.loader import FORMAT_VERSION, Catalogue
+from trrg_bt.blackboard import REF
+from trrg_bt.loader import FORMAT_VERSION, NAME, Catalogue
 from trrg_bt.params import ParamSpec
 
-REF_PATTERN = r"^\{\s*/?[A-Za-z_][A-Za-z0-9_/]*\s*\}$"
-QUANTITY_PATTERN = r"^\s*[-+]?[0-9.]+([eE][-+]?[0-9]+)?\s*[A-Za-z*/^0-9]+\s*$"
+REF_PATTERN = REF.pattern
+NAME_PATTERN = NAME.pattern
+# a number as a string, with or without a unit ("1e-3", "90 deg/s")
+QUANTITY_PATTERN = r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*([A-Za-z][A-Za-z*/^0-9]*)?\s*$"
 
 
 def tree_schema(catalogue: Catalogue) -> dict[str, Any]:
@@ -81,7 +84,7 @@ def _body(
     extra: dict[str, Any] | None = None,
     required: list[str] | None = None,
 ) -> dict[str, Any]:
-    properties: dict[str, Any] = {"name": {"type": "string"}}
+    properties: dict[str, Any] = {"name": {"type": "string", "pattern": NAME_PATTERN}}
     properties.update({spec.name: param_schema(spec) for spec in specs})
     properties.update(
         {
@@ -116,9 +119,10 @@ def param_schema(spec: ParamSpec) -> dict[str, Any]:
     elif spec.kind == "str":
         literal = {"type": "string"}
     elif spec.kind == "vector":
+        number = {"type": "number"}
         literal = {
             "type": "array",
-            "items": {"type": "number"},
+            "items": {"anyOf": [number, {"type": "string", "pattern": QUANTITY_PATTERN}]},
             "minItems": spec.length,
             "maxItems": spec.length,
         }
@@ -127,7 +131,7 @@ def param_schema(spec: ParamSpec) -> dict[str, Any]:
     if spec.choices is not None:
         literal["enum"] = list(spec.choices)
     alternatives = [literal, {"type": "string", "pattern": REF_PATTERN}]
-    if spec.kind == "float" and spec.unit:
+    if spec.kind in ("float", "int"):
         alternatives.append({"type": "string", "pattern": QUANTITY_PATTERN})
     if spec.optional:
         alternatives.append({"type": "null"})
