@@ -543,3 +543,13 @@ def test_unknown_fault_kind_is_refused_with_a_suggestion():
         Fault("camera_stal", 1.0, "A")
     with pytest.raises(ValueError, match="needs finger"):
         Fault("servo_error", 1.0)
+
+
+def test_command_log_keeps_the_latest_records_only():
+    from trrg_bt.drivers.command_log import CommandLog
+
+    log = CommandLog(max_records=3)
+    for i in range(5):
+        log.record(i * 0.01, "arm", "stop", {})
+    assert [r.time_s for r in log] == [0.02, 0.03, 0.04]
+    assert log.arm_calls("stop")[-1].time_s == 0.04

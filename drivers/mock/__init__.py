@@ -5,8 +5,9 @@ Modules: `backend` (MockBackend), `hand`, `arm` (HAL devices), `world` (the phys
 `faults`, `truth` (ground truth), `command_log`, `kinematics`, `plugin` (registration).
 """
 
+from trrg_bt.drivers.command_log import CommandLog, CommandRecord
+
 from .backend import MockBackend
-from .command_log import CommandLog, CommandRecord
 from .config import (
     CardDeckConfig,
     HandLimits,

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from trrg_bt.drivers.command_log import CommandLog
 from trrg_bt.hal import (
     MAX_TCP_ACCEL_M_S2,
     MAX_TCP_ROTATION_SPEED_RAD_S,
@@ -23,7 +24,6 @@ from trrg_bt.hal import (
 )
 from trrg_bt.rotations import rotation_angle, rotation_matrix, rotation_vector
 
-from .command_log import CommandLog
 from .kinematics import (
     interpolate_rotation,
     move_toward,

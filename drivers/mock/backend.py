@@ -11,11 +11,11 @@ from collections import deque
 
 from trrg_bt.backend import Backend, BackendOptions
 from trrg_bt.clock import SimClock
+from trrg_bt.drivers.command_log import CommandLog, CommandRecord
 from trrg_bt.errors import DriverFault
 from trrg_bt.hal import FINGERS, Devices, HandCommand
 
 from .arm import MockArm
-from .command_log import CommandLog, CommandRecord
 from .config import MockSceneConfig
 from .faults import Fault
 from .hand import MockHand

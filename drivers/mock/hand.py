@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+from trrg_bt.drivers.command_log import CommandLog
 from trrg_bt.hal import FINGERS, Clock, Hand, HandCommand, HandState
 
-from .command_log import CommandLog
 from .world import HandWorld
 
 

@@ -1,11 +1,13 @@
-"""Every command the mock devices received, with simulated time: what tests check.
+"""Every command a simulated backend's devices received, with simulated time.
 
-The safe stop, the order of arm moves and the roller speeds a tree sent are all
-visible here, without touching the tree.
+What tests check: the safe stop, the order of arm moves and the roller speeds a tree
+sent are all visible here, without touching the tree. The log keeps the most recent
+records only, so an endless run does not grow without bound.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,8 +27,11 @@ class CommandRecord:
     args: dict[str, Any]
 
 
-class CommandLog(list[CommandRecord]):
-    """A plain list of `CommandRecord`s, plus the filters tests need."""
+class CommandLog(deque):
+    """The latest `CommandRecord`s (oldest first), plus the filters tests need."""
+
+    def __init__(self, max_records: int = 200_000):
+        super().__init__(maxlen=max_records)
 
     def record(self, time_s: float, device: str, call: str, args: dict[str, Any]) -> None:
         self.append(CommandRecord(time_s, device, call, dict(args)))
