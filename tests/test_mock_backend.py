@@ -12,7 +12,6 @@ from py_trees.common import Status
 from trrg_bt.backend import BackendOptions
 from trrg_bt.drivers.mock import Fault, MockBackend, ShearStep, TactileScript
 from trrg_bt.drivers.mock.arm import MAX_TCP_SPEED_M_S
-from trrg_bt.drivers.mock.kinematics import rotate_about_z
 from trrg_bt.drivers.mock.scenes import DECK_CLEARANCE_M, PEN_RADIUS_RANGE_M, SEPARATION_RANGE_M
 from trrg_bt.drivers.mock.tactile import MockTactileSensor
 from trrg_bt.errors import DriverFault
@@ -25,7 +24,7 @@ from trrg_bt.hal import (
     Pose,
 )
 from trrg_bt.node import Action
-from trrg_bt.rotations import rotation_matrix
+from trrg_bt.rotations import rotate_about_z, rotation_matrix
 from trrg_bt.testing import run_behaviour
 
 R_ROLLER_M = 0.020

@@ -22,15 +22,16 @@ from trrg_bt.hal import (
     Clock,
     Pose,
 )
-from trrg_bt.rotations import rotation_angle, rotation_matrix, rotation_vector
-
-from .kinematics import (
+from trrg_bt.rotations import (
     interpolate_rotation,
-    move_toward,
-    move_toward_vector,
     rotate_about_z,
     rotate_toward,
+    rotation_angle,
+    rotation_matrix,
+    rotation_vector,
 )
+
+from .kinematics import move_toward, move_toward_vector
 
 # Chosen limits, documented rather than measured: the UR5e data sheet gives a typical
 # TCP speed of 1 m/s and wrist joints of 180 deg/s; commands above these are clamped.

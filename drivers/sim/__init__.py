@@ -1,0 +1,48 @@
+"""The MuJoCo backend: the TRRG hand (rolling, pivoting, current-limited fingers) on a UR5e.
+
+Modules: `backend` (SimBackend), `config` (SimSceneConfig and its parts), `model` (the
+MJCF), `objects` (MJCF of the handled objects), `scenes`, `drives` (setpoints and limits
+per physics step), `hand`, `arm` (HAL devices), `tcp_motion`, `rotations`, `truth`
+(ground truth), `history` (past roller angles), `cameras` (how tactile cameras attach),
+`plugin` (registration); the command log is `trrg_bt.drivers.command_log`.
+
+`config` and `scenes` import no MuJoCo; `SimBackend` loads it on first use.
+"""
+
+from .config import (
+    CableConfig,
+    CameraTiming,
+    CardDeckConfig,
+    ContactParams,
+    EllipseConfig,
+    HandParams,
+    PenConfig,
+    PrismConfig,
+    SimSceneConfig,
+    SphereConfig,
+    TableConfig,
+)
+
+__all__ = [
+    "CableConfig",
+    "CameraTiming",
+    "CardDeckConfig",
+    "ContactParams",
+    "EllipseConfig",
+    "HandParams",
+    "PenConfig",
+    "PrismConfig",
+    "SimBackend",
+    "SimSceneConfig",
+    "SphereConfig",
+    "TableConfig",
+]
+
+
+def __getattr__(name: str):
+    """`SimBackend` (and MuJoCo with it) loads on first use."""
+    if name == "SimBackend":
+        from .backend import SimBackend
+
+        return SimBackend
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,282 @@
+"""The simulator's scene config: every number that shapes a sim run, in one frozen value.
+
+Scene builders (scenes.py) draw the randomised fields from a seeded RNG; tests override
+fields with `dataclasses.replace`. A config plus the commands sent fully determines a
+run: the MJCF is generated from it (model.py) and MuJoCo is deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from trrg_bt.hal import FINGERS, MAX_GRIP_FORCE_N, MAX_GRIP_POSITION_M, Pose
+from trrg_bt.roller_geometry import RollerGeometry
+
+Vector2 = tuple[float, float]
+Vector3 = tuple[float, float, float]
+
+ROLLER_GEAR_RATIO = 331.0  # paper: sized for 68.3 N at a rolling resistance of 0.4
+TOOL_DOWN_RAD: Vector3 = (math.pi, 0.0, 0.0)  # TCP rotation vector with tool z at the table
+
+
+@dataclass(frozen=True)
+class HandParams:
+    """The hand's fixed hardware: dimensions, masses, drive gains and limits.
+
+    Finger frames: finger A's is the tool frame (x from the mid-plane towards A, z along
+    tool z, away from the flange); finger B's is the same hardware turned 180 deg about
+    tool z. Joint signs follow the HAL convention the mock also uses: a positive roller
+    velocity turns either roller about tool -y at pivot 0 (equal commands spin an object
+    held between the rollers; roller A's positive sense drives a card under it towards
+    B), and a positive pivot turns a roller about its own outward grasp normal (equal
+    pivots cross the rollers: the screw configuration).
+    """
+
+    roller: RollerGeometry = field(default_factory=RollerGeometry)
+    roller_mesh_n_u: int = 9  # rings along the roller; odd puts a ring at mid-length
+    roller_mesh_n_v: int = 128  # vertices around: 20 mm x (1 - cos(pi/128)) = 0.6 um facets
+    roller_mass_kg: float = 0.030  # acrylic tube + gel
+    roller_center_z_m: float = 0.180  # TCP to roller centre along tool z (lowest point 0.20)
+    # base joint: XM430-W350 through the four-bar, modelled as a slide along the grasp axis
+    finger_mass_kg: float = 0.10
+    grip_armature_kg: float = 0.2  # reflected servo rotor inertia at the fingertip
+    grip_kp_n_m: float = 2.0e5  # servo position gain at the fingertip
+    grip_kv_n_s_m: float = 400.0  # servo damping (with velocity feed-forward)
+    grip_speed_m_s: float = 0.1  # setpoint profile velocity
+    grip_accel_m_s2: float = 0.5  # profile acceleration: free motion reads ~0.4 N
+    grip_force_ramp_n_s: float = MAX_GRIP_FORCE_N / 0.1  # limit rises over 0.1 s at most
+    # gel + fingertip compliance: along the grasp normal and along the finger
+    gel_normal_stiffness_n_m: float = 1.5e4  # 68.3 N -> 4.6 mm
+    gel_normal_damping_n_s_m: float = 40.0
+    gel_along_stiffness_n_m: float = 2.0e3  # pressing on a deck: 2 mm -> 4 N
+    gel_along_damping_n_s_m: float = 15.0
+    gel_range_m: float = 0.008
+    head_mass_kg: float = 0.040  # roller head without the roller: hub, pivot motor
+    # pivot: micro DC motor through a five-bar, position controlled
+    pivot_kp_n_m_rad: float = 5.0
+    pivot_kv_n_m_s_rad: float = 0.05
+    pivot_torque_limit_n_m: float = 0.5
+    pivot_speed_rad_s: float = 3.0  # setpoint rate
+    pivot_armature_kg_m2: float = 1.0e-4
+    # roller: micro DC motor, spur gears, ratio 331, non-backdrivable
+    roller_gear_ratio: float = ROLLER_GEAR_RATIO
+    roller_max_speed_rad_s: float = 10.0
+    roller_torque_limit_n_m: float = 0.6  # at the roller: 0.4 x 68.3 N x 20 mm = 0.55 N m
+    roller_stiffness_n_m_rad: float = 50.0  # motor position loop, seen at the roller
+    roller_damping_n_m_s_rad: float = 0.12
+    roller_armature_kg_m2: float = 1.0e-4  # motor rotor x 331^2
+    backlash_rad: float = math.radians(0.5)  # total dead band between motor and roller
+    backlash_friction_n_m: float = 2.0e-4  # gear-mesh drag inside the dead band
+    roller_friction: float = 1.2  # gel; contacts take the larger of two geoms' values
+    arm_armature: float = 1.0e3  # the flange's prescribed joint: contacts barely move it
+
+    def __post_init__(self) -> None:
+        for name in (
+            "grip_kp_n_m",
+            "grip_speed_m_s",
+            "grip_accel_m_s2",
+            "grip_force_ramp_n_s",
+            "gel_normal_stiffness_n_m",
+            "gel_along_stiffness_n_m",
+            "pivot_speed_rad_s",
+            "roller_gear_ratio",
+            "roller_max_speed_rad_s",
+            "roller_torque_limit_n_m",
+        ):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"hand {name} must be > 0, got {getattr(self, name)}")
+        if not 0 <= self.backlash_rad < math.radians(10):
+            raise ValueError(f"hand backlash_rad must be in [0, 10 deg), got {self.backlash_rad}")
+
+    @property
+    def roller_radius_m(self) -> float:
+        """Roller radius at mid-length (20 mm)."""
+        return self.roller.mid_radius_m
+
+
+@dataclass(frozen=True)
+class ContactParams:
+    """Contact and solver settings that hold rolling without slip (see drivers/sim/README.md)."""
+
+    timestep_s: float = 0.001
+    integrator: str = "implicitfast"  # "discrete" for scenes with a flex cable
+    cone: str = "elliptic"
+    impratio: float = 10.0
+    condim: int = 4  # sliding + torsional friction: condim 3 lets a sphere spin
+    solref: tuple[float, float] = (0.004, 1.0)
+    solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 0.0001, 0.5, 2.0)
+    torsional_friction_m: float = 0.002
+    # MuJoCo 4 scales the solvers' termination criteria by the trace of the inertia
+    # matrix, which the flange's armature dominates: hence the tiny tolerances. The
+    # noslip pass removes the soft contacts' creep (1-5 % slip under load without it).
+    solver_iterations: int = 50
+    solver_tolerance: float = 1e-10
+    noslip_iterations: int = 10
+    noslip_tolerance: float = 1e-10
+
+    def __post_init__(self) -> None:
+        if self.integrator not in ("Euler", "RK4", "implicit", "implicitfast", "discrete"):
+            raise ValueError(f"unknown MuJoCo integrator '{self.integrator}'")
+        if self.cone not in ("elliptic", "pyramidal"):
+            raise ValueError(f"cone must be 'elliptic' or 'pyramidal', got '{self.cone}'")
+        if self.condim not in (1, 3, 4, 6):
+            raise ValueError(f"condim must be 1, 3, 4 or 6, got {self.condim}")
+        if not 0 < self.timestep_s <= 0.01:
+            raise ValueError(f"timestep_s must be in (0, 0.01], got {self.timestep_s}")
+
+
+@dataclass(frozen=True)
+class TableConfig:
+    """The table top: a plane at `top_z_m` in the arm's base frame."""
+
+    top_z_m: float = 0.0
+    friction: float = 0.6
+
+
+@dataclass(frozen=True)
+class PenConfig:
+    """A pen (capsule) on two posts between the open fingers, its axis along tool y."""
+
+    radius_m: float = 0.005
+    length_m: float = 0.14  # cylinder part; plus a hemisphere at each end
+    mass_kg: float = 0.012
+    friction: float = 0.6
+    center_m: Vector3 = (0.40, 0.0, 0.22)
+    yaw_rad: float = 0.0  # about world z, from the rollers' axes
+    post_friction: float = 0.3
+    post_spacing_m: float = 0.10  # the posts stand clear of the 56 mm rollers
+
+
+@dataclass(frozen=True)
+class CardDeckConfig:
+    """Free cards (thin boxes) on a static block (the rest of the deck); card 0 is on top.
+
+    Contacts take the larger friction of the two geoms, so card-card friction is the
+    larger of two cards' values and roller-card friction the roller's (higher) value.
+    The block keeps the deck top above finger B, which hangs over the bare table.
+    """
+
+    n_cards: int = 6
+    card_size_m: Vector2 = (0.0889, 0.0635)  # poker card, long side along x at yaw 0
+    card_thickness_m: float = 0.0003
+    card_mass_kg: float = 0.0018
+    card_frictions: tuple[float, ...] = (0.25,) * 6  # per card, top first
+    center_m: Vector2 = (0.4945, 0.0)
+    yaw_rad: float = 0.0
+    base_height_m: float = 0.006  # static block under the free cards (20 cards' worth)
+    base_friction: float = 0.5  # above any card's: the lowest free card stays put
+
+    def __post_init__(self) -> None:
+        if self.base_height_m < 0:
+            raise ValueError(f"deck base_height_m must be >= 0, got {self.base_height_m}")
+        if self.n_cards < 1:
+            raise ValueError(f"a deck needs at least one card, got {self.n_cards}")
+        if len(self.card_frictions) != self.n_cards:
+            raise ValueError(f"deck card_frictions needs one entry per card ({self.n_cards})")
+
+    @property
+    def top_z_m(self) -> float:
+        """Height of the deck top above the table."""
+        return self.base_height_m + self.n_cards * self.card_thickness_m
+
+
+@dataclass(frozen=True)
+class SphereConfig:
+    """A ball on a ring-like stand (three small posts) between the open fingers."""
+
+    radius_m: float = 0.025
+    mass_kg: float = 0.050
+    friction: float = 0.6
+    center_m: Vector3 = (0.40, 0.0, 0.22)
+    post_friction: float = 0.3
+
+
+@dataclass(frozen=True)
+class PrismConfig:
+    """A rectangular prism standing on the table (the rolling vs. regrasping experiment)."""
+
+    half_size_m: Vector3 = (0.02, 0.03, 0.04)
+    mass_kg: float = 0.08
+    friction: float = 0.6
+    center_m: Vector2 = (0.40, 0.0)
+    yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class EllipseConfig:
+    """A planar elliptic disc (a convex mesh) on two posts, its face normal along tool y."""
+
+    semi_axes_m: Vector2 = (0.030, 0.020)  # in the x-z plane at the start
+    thickness_m: float = 0.010
+    mass_kg: float = 0.020
+    friction: float = 0.6
+    center_m: Vector3 = (0.40, 0.0, 0.22)
+    post_friction: float = 0.3
+    n_vertices: int = 64
+
+
+@dataclass(frozen=True)
+class CableConfig:
+    """A flexible cable (1D flexcomp) hanging from an anchor, passing between the rollers."""
+
+    length_m: float = 0.30
+    radius_m: float = 0.002
+    n_vertices: int = 31
+    mass_kg: float = 0.010
+    young_pa: float = 5.0e7
+    anchor_m: Vector3 = (0.40, 0.0, 0.36)  # the top end, fixed to the world
+    friction: float = 0.6
+
+
+SceneObject = PenConfig | CardDeckConfig | SphereConfig | PrismConfig | EllipseConfig | CableConfig
+
+
+@dataclass(frozen=True)
+class CameraTiming:
+    """When the (future) tactile cameras capture and deliver, per finger.
+
+    The roller angle a frame shows is the true angle at its capture time, which trails
+    the motor encoder by `latency_s` plus the backlash: why the paper reads an optical
+    encoder band in the image instead of the motor encoder.
+    """
+
+    frame_rate_hz: float = 30.0
+    latency_s: float = 0.020  # capture to availability
+    phase_s: float = 0.0  # capture time of frame 0
+
+
+@dataclass(frozen=True)
+class SimSceneConfig:
+    """One sim scene, fully built: start pose, hand, contact settings, table, objects."""
+
+    scene: str = "empty"
+    tcp_pose: Pose = Pose((0.40, 0.0, 0.40), TOOL_DOWN_RAD)
+    grip_start_m: Vector2 = (MAX_GRIP_POSITION_M, MAX_GRIP_POSITION_M)  # fingers A, B
+    pivot_start_rad: Vector2 = (0.0, 0.0)
+    hand: HandParams = field(default_factory=HandParams)
+    contact: ContactParams = field(default_factory=ContactParams)
+    table: TableConfig | None = field(default_factory=TableConfig)
+    objects: tuple[SceneObject, ...] = ()
+    cameras: CameraTiming = field(default_factory=CameraTiming)
+    protective_stop_force_n: float = 150.0  # net contact force on the hand that stops the arm
+    history_s: float = 1.0  # how far back roller angles and contacts can be looked up
+
+    def __post_init__(self) -> None:
+        for name, grip in zip(FINGERS, self.grip_start_m, strict=True):
+            if not 0.0 <= grip <= MAX_GRIP_POSITION_M:
+                raise ValueError(
+                    f"finger {name} grip_start_m = {grip:g} is outside [0, {MAX_GRIP_POSITION_M}]"
+                )
+        kinds = [type(o).__name__ for o in self.objects]
+        duplicated = sorted({k for k in kinds if kinds.count(k) > 1})
+        if duplicated:
+            raise ValueError(f"a sim scene holds at most one object of each kind: {duplicated}")
+        if any(isinstance(o, CableConfig) for o in self.objects) and (
+            self.contact.integrator != "discrete"
+        ):
+            raise ValueError("a flex cable needs contact.integrator='discrete' (MuJoCo 4)")
+
+    def object_of(self, kind: type) -> SceneObject | None:
+        """The scene's object of `kind` (e.g. PenConfig), or None."""
+        return next((o for o in self.objects if isinstance(o, kind)), None)

@@ -1,0 +1,90 @@
+"""Scripted use of a sim backend through the HAL: a bare tick loop and common set-ups.
+
+Tests, the benchmark and experiments drive the simulator the way the runner does (read,
+write, step) without a tree: `make_sim` builds a backend for a scene and seed, `tick`
+runs the loop, `grasp_and_lift` closes on the object and lifts it off its stand.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from trrg_bt.backend import BackendOptions
+from trrg_bt.hal import FINGERS, Pose
+
+from .backend import SimBackend
+from .config import SimSceneConfig
+from .scenes import SCENES
+
+TICK_S = 0.01
+
+
+def scene_config(scene: str, seed: int = 0, **overrides: Any) -> SimSceneConfig:
+    """The sim config of `scene` built from `seed`, with fields replaced by `overrides`."""
+    builders = {s.name: s.builders["sim"] for s in SCENES}
+    if scene not in builders:
+        raise ValueError(f"no sim scene '{scene}'; the scenes are {', '.join(builders)}")
+    config = builders[scene](np.random.default_rng(seed))
+    return dataclasses.replace(config, **overrides) if overrides else config
+
+
+def make_sim(scene: str = "empty", seed: int = 0, **overrides: Any) -> SimBackend:
+    """A started sim backend for `scene` and `seed` (config fields replaced by `overrides`)."""
+    config = scene_config(scene, seed, **overrides)
+    backend = SimBackend(BackendOptions(seed=seed, scene=scene, scene_config=config))
+    backend.start()
+    return backend
+
+
+def tick(
+    backend: SimBackend,
+    duration_s: float,
+    dt_s: float = TICK_S,
+    each: Callable[[SimBackend], None] | None = None,
+) -> None:
+    """The runner's loop without a tree: read the devices, write the hand, step.
+
+    `each` is called after every step (e.g. to sample ground truth).
+    """
+    hand, arm = backend.devices.hand, backend.devices.arm
+    for _ in range(round(duration_s / dt_s)):
+        hand.read()
+        arm.read()
+        hand.write()
+        backend.step(dt_s)
+        if each is not None:
+            each(backend)
+
+
+def move_by(backend: SimBackend, offset_m: tuple[float, float, float], speed_m_s: float = 0.1):
+    """Move the TCP by `offset_m` (base frame) and tick until the arm has stopped."""
+    arm = backend.devices.arm
+    pose = arm.read().tcp_pose
+    target = tuple(p + o for p, o in zip(pose.position_m, offset_m, strict=True))
+    arm.move_linear(Pose(target, pose.rotation_rad), speed_m_s, 1.0)
+    tick(backend, TICK_S)
+    for _ in range(round(10.0 / TICK_S)):
+        if not arm.read().moving:
+            return
+        tick(backend, TICK_S)
+    raise RuntimeError(f"the arm did not reach {target} within 10 s")
+
+
+def grasp(backend: SimBackend, force_n: float = 5.0, settle_s: float = 0.6) -> None:
+    """Close both fingers on whatever is between them with `force_n`."""
+    hand = backend.devices.hand
+    hand.read()
+    for name in FINGERS:
+        hand.finger(name).command_grip(0.0, force_n)
+    tick(backend, settle_s)
+
+
+def grasp_and_lift(backend: SimBackend, force_n: float = 5.0, lift_m: float = 0.02) -> None:
+    """Close on the object, then lift it `lift_m` off its posts."""
+    grasp(backend, force_n)
+    move_by(backend, (0.0, 0.0, lift_m))
+    tick(backend, 0.1)

@@ -1,0 +1,317 @@
+"""The simulator's scenes, each randomised by seed within the ranges below.
+
+Every builder takes a seeded RNG and draws, in a fixed order, within these ranges
+(uniform unless noted); the same seed always gives the same `SimSceneConfig`. Builders
+only make configs (no MuJoCo import), so registering scenes costs nothing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from trrg_bt.hal import Pose
+from trrg_bt.scene import Scene
+
+from .config import (
+    TOOL_DOWN_RAD,
+    CableConfig,
+    CameraTiming,
+    CardDeckConfig,
+    ContactParams,
+    EllipseConfig,
+    HandParams,
+    PenConfig,
+    PrismConfig,
+    SimSceneConfig,
+    SphereConfig,
+    TableConfig,
+)
+
+# every scene
+TCP_HOME_M = (0.40, 0.0, 0.40)
+TCP_JITTER_M = 0.002  # start position, per axis
+ROLLER_FRICTION_RANGE = (1.0, 1.4)  # gel
+TABLE_FRICTION_RANGE = (0.5, 0.7)
+CAMERA_LATENCY_RANGE_S = (0.015, 0.025)
+
+# pen
+PEN_RADIUS_RANGE_M = (0.004, 0.006)
+PEN_LENGTH_RANGE_M = (0.12, 0.15)
+PEN_MASS_RANGE_KG = (0.008, 0.020)
+PEN_FRICTION_RANGE = (0.4, 0.8)
+PEN_OFFSET_RANGE_M = (-0.001, 0.001)  # along the grasp axis, from the mid-plane
+PEN_AXIAL_RANGE_M = (-0.005, 0.005)  # along its own axis
+PEN_YAW_RANGE_RAD = (-math.radians(2.0), math.radians(2.0))
+PEN_START_GAP_M = 0.02  # each roller this far from the pen at the start
+
+# card deck
+DECK_CARDS_RANGE = (4, 8)  # inclusive
+CARD_FRICTION_RANGE = (0.15, 0.30)  # per card; card-card contacts take the larger
+CARD_MASS_RANGE_KG = (0.0016, 0.0020)
+DECK_POSITION_JITTER_M = 0.005
+DECK_YAW_RANGE_RAD = (-math.radians(5.0), math.radians(5.0))
+DECK_TCP_XY_M = (0.45, 0.0)
+DECK_NEAR_EDGE_M = 0.005  # deck edge beyond the TCP along x: roller A over the deck
+DECK_START_GRIP_M = 0.02  # both fingers
+DECK_CLEARANCE_M = 0.02  # roller A's lowest point above the deck top at the start
+
+# sphere
+SPHERE_RADIUS_RANGE_M = (0.020, 0.030)
+SPHERE_MASS_RANGE_KG = (0.030, 0.080)
+SPHERE_FRICTION_RANGE = (0.4, 0.8)
+SPHERE_START_GAP_M = 0.01
+
+# prism
+PRISM_HALF_X_RANGE_M = (0.015, 0.025)  # along the grasp axis
+PRISM_HALF_Y_RANGE_M = (0.020, 0.035)
+PRISM_HALF_Z_RANGE_M = (0.030, 0.050)
+PRISM_MASS_RANGE_KG = (0.05, 0.15)
+PRISM_FRICTION_RANGE = (0.4, 0.8)
+PRISM_YAW_RANGE_RAD = (-math.radians(3.0), math.radians(3.0))
+PRISM_START_GAP_M = 0.01
+
+# planar ellipse
+ELLIPSE_A_RANGE_M = (0.025, 0.035)  # semi-axis along the grasp axis
+ELLIPSE_B_RANGE_M = (0.015, 0.025)  # vertical semi-axis
+ELLIPSE_THICKNESS_RANGE_M = (0.008, 0.012)
+ELLIPSE_MASS_RANGE_KG = (0.010, 0.030)
+ELLIPSE_FRICTION_RANGE = (0.4, 0.8)
+ELLIPSE_START_GAP_M = 0.01
+
+# cable
+CABLE_LENGTH_RANGE_M = (0.25, 0.30)
+CABLE_RADIUS_RANGE_M = (0.0015, 0.0025)
+CABLE_MASS_RANGE_KG = (0.005, 0.015)
+CABLE_FRICTION_RANGE = (0.4, 0.8)
+CABLE_START_GRIP_M = 0.01
+
+
+def build_empty(rng: np.random.Generator) -> SimSceneConfig:
+    """Nothing to touch but the table; the TCP 0.4 m above it."""
+    base = _common(rng)
+    return replace(base, scene="empty", tcp_pose=_jittered(rng, TCP_HOME_M))
+
+
+def build_pen(rng: np.random.Generator) -> SimSceneConfig:
+    """A pen on two posts between the open fingers, its axis along the rollers' axes."""
+    base = _common(rng)
+    tcp_pose = _jittered(rng, TCP_HOME_M)
+    radius_m = _uniform(rng, PEN_RADIUS_RANGE_M)
+    length_m = _uniform(rng, PEN_LENGTH_RANGE_M)
+    mass_kg = _uniform(rng, PEN_MASS_RANGE_KG)
+    friction = _uniform(rng, PEN_FRICTION_RANGE)
+    offset_m = _uniform(rng, PEN_OFFSET_RANGE_M)
+    axial_m = _uniform(rng, PEN_AXIAL_RANGE_M)
+    yaw_rad = _uniform(rng, PEN_YAW_RANGE_RAD)
+    x, y, z = _roller_centre_m(tcp_pose, base.hand)
+    pen = PenConfig(
+        radius_m=radius_m,
+        length_m=length_m,
+        mass_kg=mass_kg,
+        friction=friction,
+        center_m=(x + offset_m, y + axial_m, z),
+        yaw_rad=yaw_rad,
+    )
+    grip_m = radius_m + PEN_START_GAP_M
+    return replace(
+        base, scene="pen", tcp_pose=tcp_pose, grip_start_m=(grip_m, grip_m), objects=(pen,)
+    )
+
+
+def build_card_deck(rng: np.random.Generator) -> SimSceneConfig:
+    """A deck on the table, roller A above it 35 mm in from its near edge, B over the table."""
+    base = _common(rng)
+    n_cards = int(rng.integers(DECK_CARDS_RANGE[0], DECK_CARDS_RANGE[1] + 1))
+    frictions = tuple(float(v) for v in rng.uniform(*CARD_FRICTION_RANGE, n_cards))
+    mass_kg = _uniform(rng, CARD_MASS_RANGE_KG)
+    jitter = rng.uniform(-DECK_POSITION_JITTER_M, DECK_POSITION_JITTER_M, 2)
+    yaw_rad = _uniform(rng, DECK_YAW_RANGE_RAD)
+    size_m = CardDeckConfig().card_size_m
+    tcp_x, tcp_y = DECK_TCP_XY_M
+    deck = CardDeckConfig(
+        n_cards=n_cards,
+        card_mass_kg=mass_kg,
+        card_frictions=frictions,
+        center_m=(
+            tcp_x + DECK_NEAR_EDGE_M + size_m[0] / 2 + float(jitter[0]),
+            tcp_y + float(jitter[1]),
+        ),
+        yaw_rad=yaw_rad,
+    )
+    table_z_m = base.table.top_z_m if base.table is not None else 0.0
+    lowest_m = base.hand.roller_center_z_m + base.hand.roller_radius_m
+    tcp_z = table_z_m + deck.top_z_m + lowest_m + DECK_CLEARANCE_M
+    return replace(
+        base,
+        scene="card_deck",
+        tcp_pose=Pose((tcp_x, tcp_y, tcp_z), TOOL_DOWN_RAD),
+        grip_start_m=(DECK_START_GRIP_M, DECK_START_GRIP_M),
+        objects=(deck,),
+    )
+
+
+def build_sphere(rng: np.random.Generator) -> SimSceneConfig:
+    """A ball on a post between the open fingers, for screw motions with crossed rollers."""
+    base = _common(rng)
+    tcp_pose = _jittered(rng, TCP_HOME_M)
+    radius_m = _uniform(rng, SPHERE_RADIUS_RANGE_M)
+    sphere = SphereConfig(
+        radius_m=radius_m,
+        mass_kg=_uniform(rng, SPHERE_MASS_RANGE_KG),
+        friction=_uniform(rng, SPHERE_FRICTION_RANGE),
+        center_m=_roller_centre_m(tcp_pose, base.hand),
+    )
+    grip_m = radius_m + SPHERE_START_GAP_M
+    return replace(
+        base, scene="sphere", tcp_pose=tcp_pose, grip_start_m=(grip_m, grip_m), objects=(sphere,)
+    )
+
+
+def build_prism(rng: np.random.Generator) -> SimSceneConfig:
+    """A rectangular prism standing on the table, the rollers around its mid-height."""
+    base = _common(rng)
+    half = (
+        _uniform(rng, PRISM_HALF_X_RANGE_M),
+        _uniform(rng, PRISM_HALF_Y_RANGE_M),
+        _uniform(rng, PRISM_HALF_Z_RANGE_M),
+    )
+    prism = PrismConfig(
+        half_size_m=half,
+        mass_kg=_uniform(rng, PRISM_MASS_RANGE_KG),
+        friction=_uniform(rng, PRISM_FRICTION_RANGE),
+        center_m=(TCP_HOME_M[0], TCP_HOME_M[1]),
+        yaw_rad=_uniform(rng, PRISM_YAW_RANGE_RAD),
+    )
+    table_z_m = base.table.top_z_m if base.table is not None else 0.0
+    tcp_z = table_z_m + half[2] + base.hand.roller_center_z_m
+    grip_m = half[0] + PRISM_START_GAP_M
+    return replace(
+        base,
+        scene="prism",
+        tcp_pose=Pose((TCP_HOME_M[0], TCP_HOME_M[1], tcp_z), TOOL_DOWN_RAD),
+        grip_start_m=(grip_m, grip_m),
+        objects=(prism,),
+    )
+
+
+def build_planar_ellipse(rng: np.random.Generator) -> SimSceneConfig:
+    """An elliptic disc on two posts between the open fingers, to spin about tool y."""
+    base = _common(rng)
+    tcp_pose = _jittered(rng, TCP_HOME_M)
+    a_m, b_m = _uniform(rng, ELLIPSE_A_RANGE_M), _uniform(rng, ELLIPSE_B_RANGE_M)
+    ellipse = EllipseConfig(
+        semi_axes_m=(a_m, b_m),
+        thickness_m=_uniform(rng, ELLIPSE_THICKNESS_RANGE_M),
+        mass_kg=_uniform(rng, ELLIPSE_MASS_RANGE_KG),
+        friction=_uniform(rng, ELLIPSE_FRICTION_RANGE),
+        center_m=_roller_centre_m(tcp_pose, base.hand),
+    )
+    grip_m = a_m + ELLIPSE_START_GAP_M
+    return replace(
+        base,
+        scene="planar_ellipse",
+        tcp_pose=tcp_pose,
+        grip_start_m=(grip_m, grip_m),
+        objects=(ellipse,),
+    )
+
+
+def build_cable(rng: np.random.Generator) -> SimSceneConfig:
+    """A cable hanging from an anchor down between the nearly closed rollers."""
+    base = _common(rng)
+    tcp_pose = _jittered(rng, TCP_HOME_M)
+    x, y, z = _roller_centre_m(tcp_pose, base.hand)
+    length_m = _uniform(rng, CABLE_LENGTH_RANGE_M)
+    cable = CableConfig(
+        length_m=length_m,
+        radius_m=_uniform(rng, CABLE_RADIUS_RANGE_M),
+        mass_kg=_uniform(rng, CABLE_MASS_RANGE_KG),
+        friction=_uniform(rng, CABLE_FRICTION_RANGE),
+        anchor_m=(x, y, z + length_m / 2),
+    )
+    grip_m = cable.radius_m + CABLE_START_GRIP_M
+    return replace(
+        base,
+        scene="cable",
+        tcp_pose=tcp_pose,
+        grip_start_m=(grip_m, grip_m),
+        contact=replace(
+            base.contact, integrator="discrete", noslip_iterations=0
+        ),  # flex: no noslip
+        objects=(cable,),
+    )
+
+
+def _common(rng: np.random.Generator) -> SimSceneConfig:
+    """What every scene draws first: roller and table friction, camera latency."""
+    hand = HandParams(roller_friction=_uniform(rng, ROLLER_FRICTION_RANGE))
+    table = TableConfig(friction=_uniform(rng, TABLE_FRICTION_RANGE))
+    cameras = CameraTiming(
+        latency_s=_uniform(rng, CAMERA_LATENCY_RANGE_S),
+        phase_s=_uniform(rng, (0.0, 1.0 / CameraTiming().frame_rate_hz)),
+    )
+    return SimSceneConfig(hand=hand, contact=ContactParams(), table=table, cameras=cameras)
+
+
+def _uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
+    return float(rng.uniform(*bounds))
+
+
+def _jittered(rng: np.random.Generator, position_m: tuple[float, float, float]) -> Pose:
+    jitter = rng.uniform(-TCP_JITTER_M, TCP_JITTER_M, 3)
+    return Pose(tuple(float(p + j) for p, j in zip(position_m, jitter, strict=True)), TOOL_DOWN_RAD)
+
+
+def _roller_centre_m(tcp_pose: Pose, hand: HandParams) -> tuple[float, float, float]:
+    """Where the roller centres' midpoint is with the tool pointing down."""
+    x, y, z = tcp_pose.position_m
+    return (x, y, z - hand.roller_center_z_m)
+
+
+SCENES = (
+    Scene(
+        "empty",
+        "No object: the hand in free space 0.2 m above the table (TCP start +-2 mm).",
+        builders={"sim": build_empty},
+    ),
+    Scene(
+        "pen",
+        "A pen (capsule, radius 4-6 mm, 120-150 mm, 8-20 g) on two posts between the rollers,"
+        " centre +-1 mm off the mid-plane, yaw +-2 deg; roller friction 1.0-1.4.",
+        builders={"sim": build_pen},
+    ),
+    Scene(
+        "card_deck",
+        "4-8 cards (88.9 x 63.5 x 0.3 mm, 1.6-2.0 g) on the table (position +-5 mm, yaw"
+        " +-5 deg), card friction 0.15-0.30 per card below the roller's 1.0-1.4; roller A"
+        " 20 mm above the deck, 35 mm in from its near edge, finger B over the table.",
+        builders={"sim": build_card_deck},
+    ),
+    Scene(
+        "sphere",
+        "A ball (radius 20-30 mm, 30-80 g, friction 0.4-0.8) on a post between the rollers:"
+        " equal pivots cross the rollers and rolling screws it along tool y.",
+        builders={"sim": build_sphere},
+    ),
+    Scene(
+        "prism",
+        "A rectangular prism (half sizes 15-25 x 20-35 x 30-50 mm, 50-150 g) standing on the"
+        " table between the rollers, which are at its mid-height.",
+        builders={"sim": build_prism},
+    ),
+    Scene(
+        "planar_ellipse",
+        "An elliptic disc (semi-axes 25-35 mm along the grasp axis, 15-25 mm vertical, 8-12 mm"
+        " thick) on two posts between the rollers, to spin about a horizontal axis.",
+        builders={"sim": build_planar_ellipse},
+    ),
+    Scene(
+        "cable",
+        "A cable (flexcomp dim=1, 250-300 mm, radius 1.5-2.5 mm) hanging from an anchor down"
+        " between the rollers; discrete integrator.",
+        builders={"sim": build_cable},
+    ),
+)
