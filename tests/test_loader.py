@@ -360,11 +360,16 @@ def test_keys_nothing_sets_and_unknown_set_keys_are_errors():
     with pytest.raises(TreeErrors) as caught:
         built(text)
     (error,) = caught.value.errors
-    assert str(error).startswith("t.yaml:9:11: [t/spin_2] 'speed_rad_s' reads {sped} (/sped), which nothing sets")
+    assert str(error).startswith(
+        "t.yaml:9:11: [t/spin_2] 'speed_rad_s' reads {sped} (/sped), which nothing sets"
+    )
     with pytest.raises(TreeErrors) as caught:
         built(text, {"sped": 1.0, "sppeed": 2.0})
     (error,) = caught.value.errors
-    assert str(error) == "--set sppeed: the tree uses no key '/sppeed' (did you mean 'speed' or 'sped'?)"
+    assert (
+        str(error)
+        == "--set sppeed: the tree uses no key '/sppeed' (did you mean 'speed' or 'sped'?)"
+    )
 
 
 def test_subtree_ports_remap_declared_ports():
