@@ -15,6 +15,7 @@ from py_trees.common import Status
 from trrg_bt import testing
 from trrg_bt.builder import build
 from trrg_bt.drivers.mock.config import ShearStep, TactileConfig, TactileScript
+from trrg_bt.drivers.tcp_motion import WRIST_ACCEL_RAD_S2
 from trrg_bt.errors import TreeErrors
 from trrg_bt.hal import MAX_GRIP_POSITION_M, Pose
 from trrg_bt.launch import catalogue
@@ -373,13 +374,18 @@ def _turned_rad(start: Pose, end: Pose) -> float:
     return rotation_angle(rotation_matrix(start.rotation_rad).T @ rotation_matrix(end.rotation_rad))
 
 
+def _wrist_turn_s(angle_rad: float, speed_rad_s: float) -> float:
+    """A trapezoidal turn: cruise plus one ramp; the mock's 5 ms steps end <= 0.04 s early."""
+    return angle_rad / speed_rad_s + speed_rad_s / WRIST_ACCEL_RAD_S2
+
+
 def test_rotate_wrist_turns_by_angle_rad(mock_backend):
     backend = mock_backend("empty")
     start = backend.ground_truth().tcp_pose
     wrist = RotateWrist("wrist", params={"angle_rad": 0.5, "speed_rad_s": 1.0})
     result, _ = run_behaviour(wrist, backend)
     assert result.outcome == "success", result.message
-    assert result.sim_time_s == pytest.approx(0.5, abs=2 * TICK_S)
+    assert result.sim_time_s == pytest.approx(_wrist_turn_s(0.5, 1.0), abs=4 * TICK_S)
     assert _turned_rad(start, backend.ground_truth().tcp_pose) == pytest.approx(0.5, abs=1e-3)
 
 
@@ -387,7 +393,7 @@ def test_rotate_wrist_a_full_turn_waits_for_the_motion(mock_backend):
     wrist = RotateWrist("wrist", params={"angle_rad": 2 * math.pi, "speed_rad_s": math.pi})
     result, _ = run_behaviour(wrist, mock_backend("empty"))
     assert result.outcome == "success", result.message
-    assert result.sim_time_s == pytest.approx(2.0, abs=2 * TICK_S)
+    assert result.sim_time_s == pytest.approx(_wrist_turn_s(2 * math.pi, math.pi), abs=4 * TICK_S)
 
 
 def test_rotate_wrist_fails_and_stops_the_arm_on_timeout(mock_backend):

@@ -33,6 +33,23 @@ def test_importing_every_core_module_loads_no_sdk():
     subprocess.run([sys.executable, "-c", script], check=True)
 
 
+def test_the_mock_and_the_modules_it_shares_with_the_sim_load_no_sdk():
+    """The mock runs without MuJoCo, though it moves the arm with the sim's TCP model."""
+    script = textwrap.dedent(
+        f"""
+        import importlib, pkgutil, sys
+        import trrg_bt.drivers
+        shared = [m.name for m in pkgutil.iter_modules(trrg_bt.drivers.__path__) if not m.ispkg]
+        assert "tcp_motion" in shared, shared
+        for name in [*shared, "mock.backend"]:
+            importlib.import_module("trrg_bt.drivers." + name)
+        bad = sorted(m for m in sys.modules if m.split(".")[0] in {SDKS!r})
+        assert not bad, bad
+        """
+    )
+    subprocess.run([sys.executable, "-c", script], check=True)
+
+
 def _imports(folder: Path, package: str) -> set[str]:
     """Every module the files of `folder` (importable as `package`) import, resolved."""
     names = set()

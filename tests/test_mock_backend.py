@@ -11,13 +11,13 @@ from py_trees.common import Status
 
 from trrg_bt.backend import BackendOptions
 from trrg_bt.drivers.mock import Fault, MockBackend, ShearStep, TactileScript
-from trrg_bt.drivers.mock.arm import MAX_TCP_SPEED_M_S
 from trrg_bt.drivers.mock.scenes import DECK_CLEARANCE_M, PEN_RADIUS_RANGE_M, SEPARATION_RANGE_M
 from trrg_bt.drivers.mock.tactile import MockTactileSensor
 from trrg_bt.errors import DriverFault
 from trrg_bt.hal import (
     FINGERS,
     MAX_GRIP_FORCE_N,
+    MAX_TCP_SPEED_M_S,
     PIVOT_LIMIT_RAD,
     FingerCommand,
     HandCommand,

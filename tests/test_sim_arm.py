@@ -11,9 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from trrg_bt.drivers.sim.arm import MAX_TCP_SPEED_M_S
 from trrg_bt.drivers.sim.harness import make_sim, tick
-from trrg_bt.hal import Pose
+from trrg_bt.hal import MAX_TCP_SPEED_M_S, Pose
 from trrg_bt.rotations import (
     quat_matrix,
     rotate_about_z,

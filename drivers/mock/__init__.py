@@ -1,8 +1,10 @@
 """The mock backend: a deterministic in-memory hand and arm with scripted tactile signals.
 
-Modules: `backend` (MockBackend), `hand`, `arm` (HAL devices), `world` (the physics),
-`config` (MockSceneConfig and its parts), `scenes`, `tactile` (MockTactileSensor),
-`faults`, `truth` (ground truth), `command_log`, `kinematics`, `plugin` (registration).
+Modules: `backend` (MockBackend), `hand` (HAL device), `world` (the physics), `config`
+(MockSceneConfig and its parts), `scenes`, `tactile` (MockTactileSensor), `faults`,
+`truth` (ground truth), `plugin` (registration). Shared with the simulator, in
+`trrg_bt.drivers`: `kinematic_arm` (the HAL arm) over `tcp_motion`, `command_log`,
+`rate_limit`.
 """
 
 from trrg_bt.drivers.command_log import CommandLog, CommandRecord

@@ -12,10 +12,10 @@ from collections import deque
 from trrg_bt.backend import Backend, BackendOptions
 from trrg_bt.clock import SimClock
 from trrg_bt.drivers.command_log import CommandLog, CommandRecord
+from trrg_bt.drivers.kinematic_arm import KinematicArm
 from trrg_bt.errors import DriverFault
 from trrg_bt.hal import FINGERS, Devices, HandCommand
 
-from .arm import MockArm
 from .config import MockSceneConfig
 from .faults import Fault
 from .hand import MockHand
@@ -48,7 +48,7 @@ class MockBackend(Backend):
         self.clock = SimClock()
         self.command_log = CommandLog()
         self.world = HandWorld(config)
-        self.arm = MockArm(self.clock, self.command_log, config.tcp_pose)
+        self.arm = KinematicArm(self.clock, self.command_log, config.tcp_pose)
         self.hand = MockHand(self.world, self.clock, self.command_log)
         self._devices = Devices(self.clock, self.hand, self.arm)
         self._scheduled: list[Fault] = sorted(config.faults, key=lambda f: f.time_s)
@@ -84,8 +84,9 @@ class MockBackend(Backend):
                     sub_end_s = fault.time_s
                     break
             sub_dt_s = sub_end_s - now_s
-            self.arm.advance(sub_dt_s)
-            self.world.advance(sub_dt_s, sub_end_s, self.arm.position_m, self.arm.rotation)
+            tcp = self.arm.tcp
+            tcp.advance(sub_dt_s)
+            self.world.advance(sub_dt_s, sub_end_s, tcp.position_m, tcp.rotation)
             self.clock.advance(sub_dt_s)
             self._fire_due_faults()
             self._check_contact_force()
@@ -107,7 +108,7 @@ class MockBackend(Backend):
         return GroundTruth(
             time_s=self.clock.now_s(),
             scene=self.config.scene,
-            tcp_pose=self.arm.pose(),
+            tcp_pose=self.arm.tcp.pose(),
             contact_force_n={n: self.world.contact(n).normal_force_n for n in FINGERS},
             pen=self.world.pen_truth(),
             deck=self.world.deck_truth(),
@@ -143,14 +144,14 @@ class MockBackend(Backend):
             if fault.kind == "servo_error":
                 self.world.fingers[fault.finger].servo_failed = True
             elif fault.kind == "protective_stop":
-                self.arm.enter_protective_stop()
+                self.arm.tcp.protective_stop()
 
     def _check_contact_force(self) -> None:
         """The UR controller's own protective stop: a roller pushed too hard into something."""
         force_n = self.world.max_support_force_n()
         limit_n = self.config.protective_stop_force_n
-        if force_n > limit_n and not self.arm.protective_stop_active:
-            self.arm.enter_protective_stop()
+        if force_n > limit_n and not self.arm.tcp.protective_stop_active:
+            self.arm.tcp.protective_stop()
             self._events.append(
                 f"arm: protective stop at t={self.clock.now_s():.2f} s: a roller was pressed"
                 f" into the table or deck with {force_n:.1f} N (limit {limit_n:g} N)"

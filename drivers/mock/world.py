@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from trrg_bt.drivers.rate_limit import move_toward
 from trrg_bt.hal import (
     FINGERS,
     MAX_GRIP_FORCE_N,
@@ -24,7 +25,6 @@ from trrg_bt.hal import (
 )
 
 from .config import MockSceneConfig, Vector2
-from .kinematics import move_toward
 from .truth import DeckTruth, PenTruth
 
 SLIP_SPEED_REF_M_S = 0.001  # pen slip speed at which friction is ~fully developed

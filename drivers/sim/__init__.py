@@ -2,9 +2,10 @@
 
 Modules: `backend` (SimBackend), `config` (SimSceneConfig and its parts), `model` (the
 MJCF), `objects` (MJCF of the handled objects), `scenes`, `drives` (setpoints and limits
-per physics step), `hand`, `arm` (HAL devices), `tcp_motion`, `rotations`, `truth`
-(ground truth), `history` (past roller angles), `cameras` (how tactile cameras attach),
-`plugin` (registration); the command log is `trrg_bt.drivers.command_log`.
+per physics step), `hand`, `arm` (HAL devices), `truth` (ground truth), `history` (past
+roller angles), `cameras` (how tactile cameras attach), `plugin` (registration). Shared
+with the mock, in `trrg_bt.drivers`: `kinematic_arm` (which `arm` extends) over
+`tcp_motion`, `command_log`, `rate_limit`.
 
 `config` and `scenes` import no MuJoCo; `SimBackend` loads it on first use.
 """

@@ -134,12 +134,12 @@ class SimBackend(Backend):
         qpos_arm, qvel_arm = self._arm_slices
         done = 0
         while done < steps:
-            if self.arm.moving:
+            if self.arm.tcp.moving:
                 self.arm.drive(data.qpos[qpos_arm], data.qvel[qvel_arm], timestep_s)
             else:
                 self.arm.pin(data.qpos[qpos_arm], data.qvel[qvel_arm])
             self.drives.apply(model, data, timestep_s)
-            if not self.arm.moving and self.drives.steady:
+            if not self.arm.tcp.moving and self.drives.steady:
                 remaining = steps - done
                 mujoco.mj_step(model, data, nstep=remaining)
                 self.drives.coast(remaining - 1, timestep_s)
@@ -196,12 +196,12 @@ class SimBackend(Backend):
             time_s=self.clock.now_s() if time_s is None else time_s,
             physics_time_s=float(data.time),
             scene=self.config.scene,
-            tcp_pose=self.arm.pose(),
+            tcp_pose=self.arm.tcp.pose(),
             fingers=fingers,
             objects={name: read_body(model, data, name) for name in self.scene.object_bodies},
             contacts=contacts,
             hand_contact_force_n=hand_contact_force_n(roller_forces),
-            protective_stop=self.arm.protective_stop_active,
+            protective_stop=self.arm.tcp.protective_stop_active,
             faults=tuple(self._events),
         )
 
@@ -253,12 +253,12 @@ class SimBackend(Backend):
                     f" '{self.config.scene}' (MuJoCo: bad accelerations); the run cannot go on"
                 )
             return
-        if self.arm.protective_stop_active:
+        if self.arm.tcp.protective_stop_active:
             return
         force_n = hand_contact_force_fast_n(self.scene, data)
         limit_n = self.config.protective_stop_force_n
         if force_n > limit_n:
-            self.arm.enter_protective_stop()
+            self.arm.tcp.protective_stop()
             self._events.append(
                 f"arm: protective stop at t={now_s:.2f} s: the hand pushed on the world with"
                 f" {force_n:.1f} N (limit {limit_n:g} N)"

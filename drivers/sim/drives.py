@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from trrg_bt.drivers.rate_limit import move_toward
 from trrg_bt.hal import (
     FINGERS,
     MAX_GRIP_FORCE_N,
@@ -122,7 +123,7 @@ class HandDrives:
             model.actuator_forcerange[ids.grip_actuator, 1] = drive.force_limit_n
             # pivot: rate-limited position setpoint
             before = drive.pivot_setpoint_rad
-            drive.pivot_setpoint_rad = _toward(
+            drive.pivot_setpoint_rad = move_toward(
                 before, _pivot_target(cmd), hand.pivot_speed_rad_s * dt_s
             )
             pivot_ff = hand.pivot_kv_n_m_s_rad / hand.pivot_kp_n_m_rad
@@ -167,12 +168,6 @@ def _trapezoid(
     if (target - position) * error <= 0.0:  # arrived (braking is done by then)
         return target, 0.0
     return position, velocity
-
-
-def _toward(value: float, target: float, max_step: float) -> float:
-    if abs(target - value) <= max_step:
-        return target
-    return value + math.copysign(max_step, target - value)
 
 
 def _grip_target(cmd: FingerCommand) -> float:

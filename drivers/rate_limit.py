@@ -1,4 +1,8 @@
-"""Small motion helpers for the mock: turning and moving toward targets at limited rates."""
+"""Stepping a setpoint toward its target at a limited rate, one simulated step at a time.
+
+The one rule behind every rate-limited setpoint the simulated backends move: the TCP,
+the mock's joints, the sim's pivot drive. Shared so that both backends limit alike.
+"""
 
 from __future__ import annotations
 
@@ -19,5 +23,5 @@ def move_toward_vector(value: np.ndarray, target: np.ndarray, max_step: float) -
     delta = target - value
     length = float(np.linalg.norm(delta))
     if length <= max_step:
-        return target.copy()
+        return np.array(target, dtype=float)
     return value + delta * (max_step / length)
