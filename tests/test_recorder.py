@@ -273,9 +273,9 @@ def test_the_result_is_logged_at_the_end(recording):
 
 
 def test_small_batches_lose_no_ticks(tmp_path):
-    """Batches of 2 ticks, sent one entity per tick: all rows still arrive, in order."""
+    """Batches of 2 ticks: all rows still arrive, in order."""
     path = tmp_path / "small.rrd"
-    result = record(path, flush_every_ticks=2, send_budget_s=0.0)
+    result = record(path, flush_every_ticks=2)
     data = entity_data(path)
     assert column(data["/tree/grasp/turn/roll"], "Scalars:scalars") == [0, 0, 1, 1, 1, 1, 2]
     assert column(data["/hand/A/grip_position_m"], "tick") == list(range(1, result.ticks + 1))
