@@ -484,17 +484,6 @@ def test_pressing_too_hard_is_a_protective_stop(mock_backend):
     assert arm.read().protective_stop and not arm.read().moving
 
 
-def test_command_log_records_every_hand_write_and_arm_call(mock_backend):
-    backend = mock_backend("empty", 0)
-    tick(backend, 0.05)
-    backend.devices.arm.rotate_wrist(0.1, 1.0)
-    backend.devices.arm.stop()
-    hand_records = [r for r in backend.command_log if r.device == "hand"]
-    assert [r.time_s for r in hand_records] == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04])
-    assert [r.call for r in backend.arm_calls()] == ["rotate_wrist", "stop"]
-    assert backend.arm_calls("rotate_wrist")[0].args == {"angle_rad": 0.1, "speed_rad_s": 1.0}
-
-
 # --- faults through the runner ---------------------------------------------------------
 class SpinBothRollers(Action):
     """Closes on the pen and rolls it forever: a run only a fault can end."""

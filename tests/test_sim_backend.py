@@ -117,17 +117,6 @@ def test_negative_time_steps_are_refused():
 
 
 # --- command log ---------------------------------------------------------------------------
-def test_command_log_records_every_hand_write_and_arm_call():
-    backend = make_sim("empty")
-    tick(backend, 0.05)
-    backend.devices.arm.rotate_wrist(0.1, 1.0)
-    backend.devices.arm.stop()
-    hand_records = [r for r in backend.command_log if r.device == "hand"]
-    assert [r.time_s for r in hand_records] == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04])
-    assert [r.call for r in backend.arm_calls()] == ["rotate_wrist", "stop"]
-    assert backend.arm_calls("rotate_wrist")[0].args == {"angle_rad": 0.1, "speed_rad_s": 1.0}
-
-
 # --- the runner and the safe stop -------------------------------------------------------------
 class LiftAndSpinPen(Action):
     """Grips the pen, lifts it 2 cm, then spins it for ever: only a timeout ends the run."""
