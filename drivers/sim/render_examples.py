@@ -126,16 +126,20 @@ def write_examples(out_dir: Path) -> list[Path]:
         cv2.imwrite(str(path), cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR))
         written.append(path)
 
+    map_x, map_y = optics.unwarp_maps(px_per_mm=8.0)
+
+    def save_raw_and_unwarped(name: str, image_rgb: np.ndarray) -> None:
+        save(name, image_rgb)
+        save(f"{name}_unwarped", cv2.remap(image_rgb, map_x, map_y, cv2.INTER_LINEAR))
+
     save("reference", renderer.render(roller_angle_rad=0.0, rng=rng))
     pen = press(optics, (0.02, math.radians(-5)), pen_gap(4.0), depth_mm=0.9)
-    save("pen_along_roller", renderer.render(pen, roller_angle_rad=0.4, rng=rng))
+    save_raw_and_unwarped("pen_along_roller", renderer.render(pen, roller_angle_rad=0.4, rng=rng))
     edge = press(optics, (-0.03, math.radians(8)), card_edge_gap(), depth_mm=0.5)
-    save("card_edge", renderer.render(edge, roller_angle_rad=1.1, rng=rng))
+    save_raw_and_unwarped("card_edge", renderer.render(edge, roller_angle_rad=1.1, rng=rng))
     digits = press(optics, (0.0, 0.0), embossed_digits_gap(), depth_mm=0.3, blur_mm=0.15)
     card = renderer.render(digits, roller_angle_rad=2.0, rng=rng)
-    save("credit_card_digits", card)
-    map_x, map_y = optics.unwarp_maps(px_per_mm=8.0)
-    save("credit_card_digits_unwarped", cv2.remap(card, map_x, map_y, cv2.INTER_LINEAR))
+    save_raw_and_unwarped("credit_card_digits", card)
     depth, shear = ball_shear(optics, (0.05, 0.1), 6.0, 0.8, (0.0, 0.6))
     save("ball_sheared", renderer.render(depth, shear, roller_angle_rad=3.0, rng=rng))
     board = Checkerboard()
