@@ -43,9 +43,12 @@ class SimBackend(Backend):
     """MuJoCo behind the HAL; see drivers/sim/config.py for what shapes a scene."""
 
     name = "sim"
-    doc = "MuJoCo simulation of the TRRG on a kinematic UR5e: rolling contacts, no cameras yet."
+    doc = (
+        "MuJoCo simulation of the TRRG on a kinematic UR5e: rolling contacts;"
+        " tactile cameras on request (enable_tactile_cameras)."
+    )
     realtime = False
-    tactile_sensor = None  # tactile cameras (and their sensor type) come later
+    tactile_sensor = None  # no sensor type reads the cameras (enable_tactile_cameras) yet
     default_scene = "empty"
 
     def __init__(self, options: BackendOptions | None = None):
@@ -102,6 +105,13 @@ class SimBackend(Backend):
         self._cameras.append(camera)
         self._devices.cameras[camera.finger] = camera
         self._next_capture[id(camera)] = camera.next_capture_index(self.clock.now_s() - 1e-12)
+
+    def enable_tactile_cameras(self, **options) -> None:
+        """Attach both fingers' simulated tactile cameras (tactile_camera.py; off by
+        default: they cost ray casts at 30 Hz per finger and a render per frame read)."""
+        from .tactile_camera import attach_tactile_cameras
+
+        attach_tactile_cameras(self, **options)
 
     # --- stepping --------------------------------------------------------------------
     def step(self, dt_s: float) -> None:
