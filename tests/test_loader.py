@@ -121,10 +121,10 @@ def test_subtree_ports_remap_keys_and_private_keys_are_namespaced():
     first = tree.node("main/spin_twice/spin").behaviour
     private = tree.node("main/spin_twice/spin_2").behaviour
     again = tree.node("main/again/spin").behaviour
-    assert first._bound["speed_rad_s"] == Ref("/speed")
-    assert private._bound["speed_rad_s"] == Ref("/main/spin_twice/unmapped")
+    assert first.bound_params["speed_rad_s"] == Ref("/speed")
+    assert private.bound_params["speed_rad_s"] == Ref("/main/spin_twice/unmapped")
     assert private.port_key("done_at_s") == "/main/spin_twice/which"
-    assert again._bound["speed_rad_s"] == Ref("/global_rate")
+    assert again.bound_params["speed_rad_s"] == Ref("/global_rate")
     assert tree.initial_blackboard["/main/spin_twice/which"] == "B"
 
 

@@ -159,7 +159,7 @@ class _Builder:
         for behaviour, spec in self._leaves:
             for name, value in spec.params.items():
                 if isinstance(value, KeyRef) and not value.is_absolute:
-                    key = behaviour._bound[name].key
+                    key = behaviour.bound_params[name].key
                     if key not in available:
                         self.errors.append(
                             TreeError(
@@ -175,7 +175,7 @@ class _Builder:
         """Values known before the run (defaults, --set, port literals) must fit their params."""
         for behaviour, spec in self._leaves:
             specs = {s.name: s for s in behaviour.param_specs()}
-            for name, ref in behaviour._bound.items():
+            for name, ref in behaviour.bound_params.items():
                 if ref.key not in self.initial:
                     continue
                 try:

@@ -88,6 +88,11 @@ class Action(py_trees.behaviour.Behaviour):
                 raise ValueError(f"{self.path}: {error}") from None
         return checked
 
+    @property
+    def bound_params(self) -> dict[str, Ref]:
+        """Parameters read from blackboard keys when the node starts, by name."""
+        return dict(self._bound)
+
     @classmethod
     def param_specs(cls) -> tuple[ParamSpec, ...]:
         return param_specs(cls.Params)
