@@ -124,7 +124,10 @@ def run_main(argv: Sequence[str] | None = None) -> int:
 
     parser = _Parser(prog="trrg-run", description="Run a YAML behaviour tree.")
     parser.add_argument("tree", help="tree file (YAML)")
-    parser.add_argument("--backend", help="sim (default when installed), mock or hardware")
+    parser.add_argument(
+        "--backend",
+        help="backend to run on (trrg-nodes lists them; default: sim if installed, else mock)",
+    )
     parser.add_argument("--scene", help="scene to set up (default: the tree file's 'scene')")
     parser.add_argument("--seed", type=_seed, default=0, help="randomisation seed (default 0)")
     parser.add_argument("--rate-hz", type=_positive, default=100.0, help="tick rate (default 100)")
