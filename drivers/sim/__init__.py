@@ -7,16 +7,20 @@ roller angles), `cameras` (how tactile cameras attach), `plugin` (registration).
 with the mock, in `trrg_bt.drivers`: `kinematic_arm` (which `arm` extends) over
 `tcp_motion`, `command_log`, `rate_limit`.
 
-`config` and `scenes` import no MuJoCo; `SimBackend` loads it on first use.
+`config`, `objects` and `scenes` import no MuJoCo; `SimBackend` loads it on first use.
 """
 
 from .config import (
     CableConfig,
+    CalibBallConfig,
     CameraTiming,
     CardDeckConfig,
     ContactParams,
+    CreditCardConfig,
+    CupTurntableConfig,
     EllipseConfig,
     HandParams,
+    IrregularConfig,
     PenConfig,
     PrismConfig,
     SimSceneConfig,
@@ -26,11 +30,15 @@ from .config import (
 
 __all__ = [
     "CableConfig",
+    "CalibBallConfig",
     "CameraTiming",
     "CardDeckConfig",
     "ContactParams",
+    "CreditCardConfig",
+    "CupTurntableConfig",
     "EllipseConfig",
     "HandParams",
+    "IrregularConfig",
     "PenConfig",
     "PrismConfig",
     "SimBackend",

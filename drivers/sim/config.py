@@ -229,7 +229,123 @@ class CableConfig:
     friction: float = 0.6
 
 
-SceneObject = PenConfig | CardDeckConfig | SphereConfig | PrismConfig | EllipseConfig | CableConfig
+@dataclass(frozen=True)
+class IrregularConfig:
+    """An irregular convex planar disc on two posts, its face normal along tool y.
+
+    The outline (objects.irregular_outline) is a closed curve through `radii_m` at equal
+    angles from `phase_rad`, smoothed by trigonometric interpolation and convex-hulled,
+    re-centred on its area centroid, in the local x-z plane; extruded by `thickness_m`
+    into a convex mesh. `name` tells the scene's shapes apart (body and geom name).
+    """
+
+    radii_m: tuple[float, ...] = (0.030, 0.022, 0.026, 0.020, 0.028)
+    phase_rad: float = 0.0
+    thickness_m: float = 0.010
+    mass_kg: float = 0.020
+    friction: float = 0.6
+    center_m: Vector3 = (0.40, 0.0, 0.22)
+    post_friction: float = 0.3
+    n_vertices: int = 64
+    name: str = "irregular"
+
+    def __post_init__(self) -> None:
+        if len(self.radii_m) < 3 or min(self.radii_m) <= 0:
+            raise ValueError(f"an irregular disc needs >= 3 radii > 0, got {self.radii_m}")
+
+
+@dataclass(frozen=True)
+class CreditCardConfig:
+    """An ID-1 card (85.6 x 54 x 0.76 mm) standing upright in a slotted holder, its faces
+    normal to the grasp axis, embossed digits (seven-segment strokes, `relief_m` proud)
+    on the face towards finger A: the rollers close on it and feed it along tool z.
+
+    `digits` are drawn left to right along the card's long side (world y at yaw 0);
+    `digits_center_m` is the digit line's centre on the face (along, up) from the card's
+    centre. The card's bottom `slot_depth_m` sits between the holder's two walls.
+    """
+
+    size_m: Vector2 = (0.0856, 0.054)  # along world y at yaw 0, vertical
+    thickness_m: float = 0.00076
+    mass_kg: float = 0.005
+    friction: float = 0.5
+    center_m: Vector3 = (0.40, 0.0, 0.22)
+    yaw_rad: float = 0.0
+    digits: tuple[int, ...] = (4, 5, 3, 9)
+    digit_size_m: Vector2 = (0.003, 0.0045)  # width, height
+    digit_pitch_m: float = 0.0045
+    stroke_m: float = 0.0006
+    relief_m: float = 0.0004
+    digits_center_m: Vector2 = (0.0, 0.0)
+    slot_depth_m: float = 0.008
+    slot_clearance_m: float = 0.0002  # each side of the card
+    holder_friction: float = 0.3
+
+    def __post_init__(self) -> None:
+        if any(not 0 <= d <= 9 for d in self.digits):
+            raise ValueError(f"card digits must be 0-9, got {self.digits}")
+
+
+@dataclass(frozen=True)
+class CupTurntableConfig:
+    """A transparent cup (a ring of `n_segments` wall boxes and a base disc) with an
+    embossed logo (raised boxes) fixed on a turntable: a hinge about world z with light
+    damping, on a static pedestal. The logo faces `logo_angle_rad` (from world +x, about
+    world z) at the start; the turntable starts at angle 0.
+    """
+
+    outer_radius_m: float = 0.040
+    wall_m: float = 0.002
+    height_m: float = 0.090
+    mass_kg: float = 0.060
+    friction: float = 0.5
+    center_m: Vector2 = (0.40, 0.0)
+    n_segments: int = 24
+    logo_angle_rad: float = 0.0
+    logo_relief_m: float = 0.0005
+    platter_radius_m: float = 0.050
+    platter_thickness_m: float = 0.006
+    platter_mass_kg: float = 0.100
+    pedestal_height_m: float = 0.10
+    turntable_damping_n_m_s_rad: float = 0.002
+
+    @property
+    def cup_bottom_z_offset_m(self) -> float:
+        """Cup bottom above the table top."""
+        return self.pedestal_height_m + self.platter_thickness_m
+
+
+@dataclass(frozen=True)
+class CalibBallConfig:
+    """A rigid ball of known radius on a stiff stand (both static world geoms), for the
+    tactile calibration: closing finger A presses the ball into A's sensing patch.
+
+    `center_m` is the ball's centre (world); A's roller meets its +x pole,
+    (x + radius, y, z). `along_roller_m` and `height_m` are where that is on the patch:
+    from roller A's mid-length along world y (= A's positive rolling axis with the tool
+    down) and above the roller centre.
+    """
+
+    radius_m: float = 0.004
+    center_m: Vector3 = (0.401, 0.0, 0.22)
+    friction: float = 0.6
+    along_roller_m: float = 0.0
+    height_m: float = 0.0
+    stand_half_width_m: float = 0.002
+
+
+SceneObject = (
+    PenConfig
+    | CardDeckConfig
+    | SphereConfig
+    | PrismConfig
+    | EllipseConfig
+    | CableConfig
+    | IrregularConfig
+    | CreditCardConfig
+    | CupTurntableConfig
+    | CalibBallConfig
+)
 
 
 @dataclass(frozen=True)

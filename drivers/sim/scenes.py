@@ -18,17 +18,22 @@ from trrg_bt.scene import Scene
 from .config import (
     TOOL_DOWN_RAD,
     CableConfig,
+    CalibBallConfig,
     CameraTiming,
     CardDeckConfig,
     ContactParams,
+    CreditCardConfig,
+    CupTurntableConfig,
     EllipseConfig,
     HandParams,
+    IrregularConfig,
     PenConfig,
     PrismConfig,
     SimSceneConfig,
     SphereConfig,
     TableConfig,
 )
+from .objects import irregular_outline
 
 # every scene
 TCP_HOME_M = (0.40, 0.0, 0.40)
@@ -87,6 +92,48 @@ CABLE_RADIUS_RANGE_M = (0.0015, 0.0025)
 CABLE_MASS_RANGE_KG = (0.005, 0.015)
 CABLE_FRICTION_RANGE = (0.4, 0.8)
 CABLE_START_GRIP_M = 0.01
+
+# planar irregular discs (a: 7 control radii, b: 9 with a wider spread: sharper bends);
+# the smoothed outline's radius is stretched to span the range (objects.irregular_outline)
+IRREGULAR_A_RADII_RANGE_M = (0.020, 0.032)  # per control radius
+IRREGULAR_A_N_RADII = 7
+IRREGULAR_B_RADII_RANGE_M = (0.016, 0.034)
+IRREGULAR_B_N_RADII = 9
+IRREGULAR_PHASE_RANGE_RAD = (0.0, 2 * math.pi)  # where the first control radius points
+IRREGULAR_THICKNESS_RANGE_M = (0.008, 0.012)
+IRREGULAR_MASS_RANGE_KG = (0.010, 0.030)
+IRREGULAR_FRICTION_RANGE = (0.4, 0.8)
+IRREGULAR_START_GAP_M = 0.01
+
+# credit card (ID-1 size fixed; 4 random digits)
+CREDIT_CARD_MASS_RANGE_KG = (0.0045, 0.0055)
+CREDIT_CARD_FRICTION_RANGE = (0.3, 0.6)
+CREDIT_CARD_ALONG_RANGE_M = (-0.003, 0.003)  # card centre along the roller axes
+CREDIT_CARD_HEIGHT_RANGE_M = (-0.003, 0.003)  # card centre above the roller centres
+CREDIT_CARD_YAW_RANGE_RAD = (-math.radians(2.0), math.radians(2.0))
+CREDIT_CARD_DIGITS_ALONG_RANGE_M = (-0.005, 0.005)  # digit line centre on the face
+CREDIT_CARD_DIGITS_UP_RANGE_M = (-0.008, -0.004)  # below the card's centre, as on a card
+CREDIT_CARD_N_DIGITS = 4
+CREDIT_CARD_START_GAP_M = 0.01
+
+# cup on a turntable
+CUP_RADIUS_RANGE_M = (0.035, 0.042)  # outer
+CUP_HEIGHT_RANGE_M = (0.080, 0.100)
+CUP_MASS_RANGE_KG = (0.040, 0.090)
+CUP_FRICTION_RANGE = (0.4, 0.7)
+CUP_LOGO_ANGLE_RANGE_RAD = (-math.radians(30.0), math.radians(30.0))  # from roller A's side
+CUP_POSITION_JITTER_M = 0.002
+TURNTABLE_DAMPING_RANGE_N_M_S_RAD = (0.001, 0.004)
+CUP_START_GAP_M = 0.01
+
+# calibration: slow roll (nothing in contact) and the ball press
+CALIB_SLOW_ROLL_RAD_S = 0.2  # suggested roller speed while recording reference frames
+CALIB_BALL_RADIUS_M = 0.004  # fixed: the known indenter
+CALIB_BALL_POLE_RANGE_M = (0.002, 0.004)  # ball's +x pole beyond the mid-plane, towards A
+CALIB_BALL_ALONG_RANGE_M = (-0.010, 0.010)  # along roller A's axis, from its mid-length
+CALIB_BALL_HEIGHT_RANGE_M = (-0.004, 0.004)  # above the roller centre
+CALIB_BALL_FRICTION_RANGE = (0.4, 0.8)
+CALIB_BALL_START_GAP_M = 0.01  # roller A's surface from the ball's pole at the start
 
 
 def build_empty(rng: np.random.Generator) -> SimSceneConfig:
@@ -245,6 +292,128 @@ def build_cable(rng: np.random.Generator) -> SimSceneConfig:
     )
 
 
+def build_planar_irregular_a(rng: np.random.Generator) -> SimSceneConfig:
+    """An irregular convex disc (5 smoothed random radii) on two posts between the rollers."""
+    return _planar_irregular(
+        rng, "planar_irregular_a", IRREGULAR_A_N_RADII, IRREGULAR_A_RADII_RANGE_M
+    )
+
+
+def build_planar_irregular_b(rng: np.random.Generator) -> SimSceneConfig:
+    """An irregular convex disc (7 smoothed random radii) on two posts between the rollers."""
+    return _planar_irregular(
+        rng, "planar_irregular_b", IRREGULAR_B_N_RADII, IRREGULAR_B_RADII_RANGE_M
+    )
+
+
+def _planar_irregular(
+    rng: np.random.Generator, scene: str, n_radii: int, radii_range_m: tuple[float, float]
+) -> SimSceneConfig:
+    base = _common(rng)
+    tcp_pose = _jittered(rng, TCP_HOME_M)
+    radii_m = tuple(float(r) for r in rng.uniform(*radii_range_m, n_radii))
+    shape = IrregularConfig(
+        radii_m=radii_m,
+        phase_rad=_uniform(rng, IRREGULAR_PHASE_RANGE_RAD),
+        thickness_m=_uniform(rng, IRREGULAR_THICKNESS_RANGE_M),
+        mass_kg=_uniform(rng, IRREGULAR_MASS_RANGE_KG),
+        friction=_uniform(rng, IRREGULAR_FRICTION_RANGE),
+        center_m=_roller_centre_m(tcp_pose, base.hand),
+        name=scene.removeprefix("planar_"),
+    )
+    outline = irregular_outline(shape.radii_m, shape.phase_rad, shape.n_vertices)
+    grip_m = float(np.abs(outline[:, 0]).max()) + IRREGULAR_START_GAP_M
+    return replace(
+        base, scene=scene, tcp_pose=tcp_pose, grip_start_m=(grip_m, grip_m), objects=(shape,)
+    )
+
+
+def build_credit_card(rng: np.random.Generator) -> SimSceneConfig:
+    """A credit card upright in a slotted holder between the open rollers, digits towards A."""
+    base = _common(rng)
+    tcp_pose = _jittered(rng, TCP_HOME_M)
+    x, y, z = _roller_centre_m(tcp_pose, base.hand)
+    digits = tuple(int(d) for d in rng.integers(0, 10, CREDIT_CARD_N_DIGITS))
+    card = CreditCardConfig(
+        mass_kg=_uniform(rng, CREDIT_CARD_MASS_RANGE_KG),
+        friction=_uniform(rng, CREDIT_CARD_FRICTION_RANGE),
+        center_m=(
+            x,
+            y + _uniform(rng, CREDIT_CARD_ALONG_RANGE_M),
+            z + _uniform(rng, CREDIT_CARD_HEIGHT_RANGE_M),
+        ),
+        yaw_rad=_uniform(rng, CREDIT_CARD_YAW_RANGE_RAD),
+        digits=digits,
+        digits_center_m=(
+            _uniform(rng, CREDIT_CARD_DIGITS_ALONG_RANGE_M),
+            _uniform(rng, CREDIT_CARD_DIGITS_UP_RANGE_M),
+        ),
+    )
+    grip_m = card.thickness_m / 2 + card.relief_m + CREDIT_CARD_START_GAP_M
+    return replace(
+        base, scene="credit_card", tcp_pose=tcp_pose, grip_start_m=(grip_m, grip_m), objects=(card,)
+    )
+
+
+def build_cup_turntable(rng: np.random.Generator) -> SimSceneConfig:
+    """A cup with a logo on a damped turntable, the rollers either side at its mid-height."""
+    base = _common(rng)
+    radius_m = _uniform(rng, CUP_RADIUS_RANGE_M)
+    height_m = _uniform(rng, CUP_HEIGHT_RANGE_M)
+    jitter = rng.uniform(-CUP_POSITION_JITTER_M, CUP_POSITION_JITTER_M, 2)
+    cup = CupTurntableConfig(
+        outer_radius_m=radius_m,
+        height_m=height_m,
+        mass_kg=_uniform(rng, CUP_MASS_RANGE_KG),
+        friction=_uniform(rng, CUP_FRICTION_RANGE),
+        center_m=(TCP_HOME_M[0] + float(jitter[0]), TCP_HOME_M[1] + float(jitter[1])),
+        logo_angle_rad=_uniform(rng, CUP_LOGO_ANGLE_RANGE_RAD),
+        turntable_damping_n_m_s_rad=_uniform(rng, TURNTABLE_DAMPING_RANGE_N_M_S_RAD),
+    )
+    table_z_m = base.table.top_z_m if base.table is not None else 0.0
+    tcp_z = table_z_m + cup.cup_bottom_z_offset_m + height_m / 2 + base.hand.roller_center_z_m
+    grip_m = radius_m + cup.logo_relief_m + CUP_START_GAP_M
+    return replace(
+        base,
+        scene="cup_turntable",
+        tcp_pose=Pose((TCP_HOME_M[0], TCP_HOME_M[1], tcp_z), TOOL_DOWN_RAD),
+        grip_start_m=(grip_m, grip_m),
+        objects=(cup,),
+    )
+
+
+def build_calib_slow_roll(rng: np.random.Generator) -> SimSceneConfig:
+    """As empty: nothing touches the rollers, for reference frames while a roller turns."""
+    base = _common(rng)
+    return replace(base, scene="calib_slow_roll", tcp_pose=_jittered(rng, TCP_HOME_M))
+
+
+def build_calib_ball_press(rng: np.random.Generator) -> SimSceneConfig:
+    """A static 4 mm ball on a stand just past the mid-plane: closing A presses it into A's
+    sensing patch at (`along_roller_m`, `height_m`) of the `CalibBallConfig`."""
+    base = _common(rng)
+    tcp_pose = _jittered(rng, TCP_HOME_M)
+    x, y, z = _roller_centre_m(tcp_pose, base.hand)
+    pole_m = _uniform(rng, CALIB_BALL_POLE_RANGE_M)
+    along_m = _uniform(rng, CALIB_BALL_ALONG_RANGE_M)
+    height_m = _uniform(rng, CALIB_BALL_HEIGHT_RANGE_M)
+    ball = CalibBallConfig(
+        radius_m=CALIB_BALL_RADIUS_M,
+        center_m=(x + pole_m - CALIB_BALL_RADIUS_M, y + along_m, z + height_m),
+        friction=_uniform(rng, CALIB_BALL_FRICTION_RANGE),
+        along_roller_m=along_m,
+        height_m=height_m,
+    )
+    grip_m = pole_m + CALIB_BALL_START_GAP_M
+    return replace(
+        base,
+        scene="calib_ball_press",
+        tcp_pose=tcp_pose,
+        grip_start_m=(grip_m, grip_m),
+        objects=(ball,),
+    )
+
+
 def _common(rng: np.random.Generator) -> SimSceneConfig:
     """What every scene draws first: roller and table friction, camera latency."""
     hand = HandParams(roller_friction=_uniform(rng, ROLLER_FRICTION_RANGE))
@@ -313,5 +482,46 @@ SCENES = (
         "A cable (flexcomp dim=1, 250-300 mm, radius 1.5-2.5 mm) hanging from an anchor down"
         " between the rollers; discrete integrator.",
         builders={"sim": build_cable},
+    ),
+    Scene(
+        "planar_irregular_a",
+        "An irregular convex disc (outline through 7 random radii in 20-32 mm, smoothed and"
+        " convex-hulled; 8-12 mm thick, 10-30 g, friction 0.4-0.8) on two posts between the"
+        " rollers, to spin about a horizontal axis.",
+        builders={"sim": build_planar_irregular_a},
+    ),
+    Scene(
+        "planar_irregular_b",
+        "An irregular convex disc (outline through 9 random radii in 16-34 mm, smoothed and"
+        " convex-hulled; 8-12 mm thick, 10-30 g, friction 0.4-0.8) on two posts between the"
+        " rollers, to spin about a horizontal axis.",
+        builders={"sim": build_planar_irregular_b},
+    ),
+    Scene(
+        "credit_card",
+        "A credit card (85.6 x 54 x 0.76 mm, 4.5-5.5 g, friction 0.3-0.6) upright in a"
+        " slotted holder between the rollers (+-3 mm, yaw +-2 deg), 4 random embossed digits"
+        " (0.4 mm relief) facing roller A; opposite roller commands feed it along tool z.",
+        builders={"sim": build_credit_card},
+    ),
+    Scene(
+        "cup_turntable",
+        "A transparent cup (radius 35-42 mm, 80-100 mm tall, 40-90 g) with an embossed logo"
+        " (+-30 deg from roller A) fixed on a turntable (hinge about world z, damping"
+        " 0.001-0.004 N m s/rad); the rollers either side at the cup's mid-height.",
+        builders={"sim": build_cup_turntable},
+    ),
+    Scene(
+        "calib_slow_roll",
+        "Calibration: nothing in contact (as empty); turn a roller slowly (e.g. 0.2 rad/s)"
+        " and record the tactile cameras' reference frames.",
+        builders={"sim": build_calib_slow_roll},
+    ),
+    Scene(
+        "calib_ball_press",
+        "Calibration: a static ball (radius 4 mm) on a stiff stand, its pole 2-4 mm past the"
+        " mid-plane towards A, +-10 mm along the roller, +-4 mm in height; closing finger A"
+        " presses it into A's sensing patch at the place its config records.",
+        builders={"sim": build_calib_ball_press},
     ),
 )
