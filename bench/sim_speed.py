@@ -10,9 +10,9 @@ the runner's loop (read the hand and the arm, read the cameras, write the hand, 
 
 Scenes:
 
-- `card_deck` (the issue's card-pick scene): lower roller A onto the deck at 50 mm/s until
-  it presses 2 mm into the gel, settle 0.2 s, then drive the top card towards B with
-  roller A at 0.5 rad/s for `--seconds`.
+- `card_deck` (the card-pick scene): reach in at 50 mm/s until the cards' edge is between
+  the rollers, pinch it at 4 N, then pull the bottom card out with roller A at 0.5 rad/s
+  for `--seconds`.
 - `pen`: close both fingers on the pen at 5 N, lift it 20 mm, then spin it with both
   rollers at 2 rad/s for `--seconds`.
 
@@ -40,12 +40,12 @@ from importlib.metadata import version
 
 from trrg_bt.drivers.sim.backend import SimBackend
 from trrg_bt.drivers.sim.harness import TICK_S, make_sim
-from trrg_bt.drivers.sim.scenes import DECK_CLEARANCE_M
+from trrg_bt.drivers.sim.scenes import DECK_APPROACH_M
 from trrg_bt.hal import FINGERS, Pose
 
 TARGET_REALTIME = 5.0  # card-pick scene with cameras, simulated s per wall s
 SEED = 0
-PRESS_M = 0.002  # roller A into the gel on the deck (tests/test_sim_physics.py)
+PINCH_FORCE_N = 4.0  # on the deck's edge
 WARMUP_S = 0.3  # of the final phase, per scene and mode
 
 
@@ -87,10 +87,14 @@ class Loop:
 
 
 def card_pick(loop: Loop, seconds: float) -> None:
-    """Lower roller A onto the deck, press 2 mm, drive the top card towards B."""
-    loop.move_by((0.0, 0.0, -(DECK_CLEARANCE_M + PRESS_M)), speed_m_s=0.05)
-    loop.tick(0.2)
-    loop.backend.devices.hand.A.command_roller_velocity(0.5)
+    """Reach the deck's edge, pinch it, drive the bottom card with roller A."""
+    hand = loop.backend.devices.hand
+    loop.move_by((DECK_APPROACH_M, 0.0, 0.0), speed_m_s=0.05)
+    hand.read()
+    for finger in FINGERS:
+        hand.finger(finger).command_grip(0.0, PINCH_FORCE_N)
+    loop.tick(0.4)
+    hand.A.command_roller_velocity(0.5)
     loop.tick(seconds)
 
 

@@ -69,6 +69,12 @@ class WatchShearTransient(TimedAction):
         threshold_n_s: float = param(
             "shear_transient_n_s that counts as the event", 20.0, range=(0.0, None)
         )
+        settle_s: float = param(
+            "ignore frames captured this long after the start: the shear's own rise as a"
+            " motion started with this node gets going",
+            0.0,
+            range=(0.0, None),
+        )
         timeout_s: float | None = param(
             "FAILURE after this run time without the event (null: wait for ever)",
             None,
@@ -85,8 +91,9 @@ class WatchShearTransient(TimedAction):
     def update(self) -> Status:
         p = self.params
         frame: TactileFrame | None = self.read(TACTILE.name)
-        # Frames captured before the node started belong to an earlier motion.
-        if frame is not None and frame.contact and frame.capture_time_s > self.started_s:
+        # Frames captured before the node started (and settled) belong to an earlier motion.
+        settled_s = self.started_s + p.settle_s
+        if frame is not None and frame.contact and frame.capture_time_s > settled_s:
             self.peak_n_s = max(self.peak_n_s, frame.shear_transient_n_s)
             if frame.shear_transient_n_s >= p.threshold_n_s:
                 self.write("transient_time_s", frame.capture_time_s)

@@ -549,6 +549,16 @@ def test_watch_shear_transient_ignores_frames_captured_before_it_started(
     assert "/transient_time_s" not in blackboard
 
 
+def test_watch_shear_transient_settle_time_skips_the_onset_of_a_motion(mock_backend):
+    """A transient captured within settle_s of the start is the motion starting, not the
+    event; the same transient counts without settle_s."""
+    for settle_s, outcome in ((0.5, "failure"), (0.0, "success")):
+        backend = mock_backend("empty", tactile=QUIET_TACTILE, scripts={"A": _stepped(0.45)})
+        params = {"threshold_n_s": 20.0, "settle_s": settle_s, "timeout_s": 1.0}
+        result, _ = run_behaviour(WatchShearTransient("watch", params=params), backend)
+        assert result.outcome == outcome, (settle_s, result.message)
+
+
 def test_watch_shear_transient_tells_one_card_from_a_stack(mock_backend, trrg_plugins):
     """The paper's card picking: roll the top cards with A until one card separates."""
     backend = mock_backend("card_deck", seed=3)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from trrg_bt.drivers.sim.harness import grasp, make_sim, move_by, tick
-from trrg_bt.drivers.sim.scenes import DECK_CLEARANCE_M
+from trrg_bt.drivers.sim.scenes import DECK_APPROACH_M
 from trrg_bt.drivers.sim.tactile_camera import (
     MAX_DEPTH_M,
     SimTactileCamera,
@@ -182,13 +182,18 @@ def test_the_coarse_to_fine_ray_cast_finds_what_casting_every_ray_finds(pen_gras
         assert np.allclose(gap[near], full_gap[near])
 
 
-def test_a_contact_outside_the_sensing_patch_leaves_the_gel_flat():
-    """Roller A pressing on the deck's top card touches it at its bottom (v ~ 90 deg from
-    the mid-plane), outside the 90 deg patch: a force, but nothing in the image."""
+def test_the_pinched_deck_edge_is_seen_by_both_cameras_mid_patch():
+    """With the cards' edge pinched, each roller touches the deck mid-patch (v ~ 0): both
+    cameras see the indentation and a force; a finger in free air sees a flat gel."""
     backend = sim_with_cameras("card_deck", 0)
-    move_by(backend, (0.0, 0.0, -(DECK_CLEARANCE_M + 0.002)), speed_m_s=0.05)
     tick(backend, 0.1)
-    capture = backend.devices.cameras["A"].truth[-1]
-    assert backend.ground_truth().fingers["A"].contact_normal_force_n > 1.0
-    assert capture.normal_force_n == 0.0  # only contacts in the patch count
-    assert capture.depth_m is None and capture.shear_m is None
+    assert all(backend.devices.cameras[f].truth[-1].depth_m is None for f in ("A", "B"))
+    move_by(backend, (DECK_APPROACH_M, 0.0, 0.0), speed_m_s=0.05)
+    grasp(backend, 4.0, settle_s=0.3)
+    for finger in ("A", "B"):
+        capture = backend.devices.cameras[finger].truth[-1]
+        assert capture.normal_force_n > 1.0
+        assert capture.depth_m is not None and capture.max_depth_m > 1e-4
+        n_u, n_v = capture.depth_m.shape
+        deepest_v = np.unravel_index(capture.depth_m.argmax(), capture.depth_m.shape)[1]
+        assert abs(deepest_v - (n_v - 1) / 2) < 0.15 * n_v  # within ~7 deg of mid-patch

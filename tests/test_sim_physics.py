@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from trrg_bt.drivers.sim.harness import grasp, grasp_and_lift, make_sim, move_by, tick
-from trrg_bt.drivers.sim.scenes import DECK_CLEARANCE_M
+from trrg_bt.drivers.sim.scenes import DECK_APPROACH_M
 from trrg_bt.hal import FINGERS, PIVOT_LIMIT_RAD, FingerCommand, HandCommand
 from trrg_bt.rotations import rotation_vector
 
@@ -91,31 +91,35 @@ def test_rollers_pivoted_90_deg_slide_the_pen_along_its_axis():
     assert abs(slide[0]) < 0.1 * abs(slide[1]) and abs(slide[2]) < 0.1 * abs(slide[1])
 
 
-def press_on_deck(backend, press_m: float = 0.002) -> None:
-    move_by(backend, (0.0, 0.0, -(DECK_CLEARANCE_M + press_m)), speed_m_s=0.05)
-    tick(backend, 0.2)
+def pinch_deck_edge(backend, force_n: float = 4.0) -> None:
+    """Reach in until the cards' edge is between the rollers, then pinch it."""
+    move_by(backend, (DECK_APPROACH_M, 0.0, 0.0), speed_m_s=0.05)
+    grasp(backend, force_n, settle_s=0.4)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_top_card_moves_by_roller_angle_times_radius(seed):
-    """Roller A pressed on the deck drives the top card towards B by (roller angle) x R."""
+def test_bottom_card_moves_by_roller_angle_times_radius(seed):
+    """Roller A under the pinched deck edge pulls the bottom card out by (roller angle) x R."""
     backend = make_sim("card_deck", seed)
-    press_on_deck(backend)
+    pinch_deck_edge(backend)
     truth = backend.ground_truth()
-    assert 2.0 < truth.fingers["A"].contact_normal_force_n < 8.0  # 2 mm into the gel
-    assert truth.fingers["B"].contact_normal_force_n == 0.0  # B hangs over the table
+    bottom = f"card_{len(truth.objects) - 1}"
+    assert 2.0 < truth.fingers["A"].contact_normal_force_n < 6.0
+    assert 2.0 < truth.fingers["B"].contact_normal_force_n < 6.0
     backend.devices.hand.A.command_roller_velocity(1.0)
     tick(backend, 0.1)
     before = backend.ground_truth()
-    contact_m = before.contacts_between("A_roller", "card_0")[0].position_m
+    contact_m = before.contacts_between("A_roller", bottom)[0].position_m
     tick(backend, 0.4)
     after = backend.ground_truth()
     rolled_rad = after.fingers["A"].roller_angle_rad - before.fingers["A"].roller_angle_rad
-    travel = material_point_travel_m(before.objects["card_0"], after.objects["card_0"], contact_m)
-    assert travel[0] < 0  # towards finger B (-x)
+    travel = material_point_travel_m(before.objects[bottom], after.objects[bottom], contact_m)
+    assert travel[0] < 0  # out of the deck, towards the hand (-x)
     assert np.linalg.norm(travel[:2]) == pytest.approx(rolled_rad * R_ROLLER_M, rel=0.02)
     motor_rad = after.fingers["A"].motor_angle_rad - before.fingers["A"].motor_angle_rad
     assert np.linalg.norm(travel[:2]) == pytest.approx(motor_rad * R_ROLLER_M, rel=0.02)
+    top = after.objects["card_0"].position_m[0] - before.objects["card_0"].position_m[0]
+    assert abs(top) < 0.05 * np.linalg.norm(travel[:2])  # B holds the top card
 
 
 @pytest.mark.parametrize("pivot_deg", [15.0, 30.0])
@@ -268,10 +272,10 @@ def test_zero_roller_command_holds_against_the_other_roller():
 
 
 def test_backlash_separates_the_true_roller_angle_from_the_motor_angle():
-    """Driving a load (the top card), the roller trails the motor by half the dead band, on
+    """Driving a load (the pinched bottom card), the roller trails the motor by half the dead band, on
     whichever side the motor pulls it."""
     backend = make_sim("card_deck", 0)
-    press_on_deck(backend)
+    pinch_deck_edge(backend)
     hand = backend.devices.hand
     half_rad = backend.config.hand.backlash_rad / 2
     offsets = []

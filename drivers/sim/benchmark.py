@@ -2,7 +2,7 @@
 
     python -m trrg_bt.drivers.sim.benchmark [--seconds S] [--repeats N]
 
-For the pen (both rollers spinning it, lifted) and the card deck (roller A driving the top
+For the pen (both rollers spinning it, lifted) and the card deck (roller A driving the bottom
 card), it times the runner's loop at 100 Hz (read, write, step: what a tree run costs
 without the tree) and, for comparison, MuJoCo's `mj_step` alone on the same state. CPU time
 of this process (`time.process_time`) is reported next to wall time, so a busy machine
@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import mujoco
 
 from .backend import SimBackend
-from .harness import grasp_and_lift, make_sim, move_by, tick
-from .scenes import DECK_CLEARANCE_M
+from .harness import grasp, grasp_and_lift, make_sim, move_by, tick
+from .scenes import DECK_APPROACH_M
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,8 @@ def spinning_pen(seed: int) -> SimBackend:
 
 def driven_card(seed: int) -> SimBackend:
     backend = make_sim("card_deck", seed)
-    move_by(backend, (0.0, 0.0, -(DECK_CLEARANCE_M + 0.002)), speed_m_s=0.05)
+    move_by(backend, (DECK_APPROACH_M, 0.0, 0.0), speed_m_s=0.05)
+    grasp(backend, 4.0, settle_s=0.4)
     backend.devices.hand.A.command_roller_velocity(0.5)
     tick(backend, 0.2)
     return backend

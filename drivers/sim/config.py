@@ -165,6 +165,7 @@ class CardDeckConfig:
     center_m: Vector2 = (0.4945, 0.0)
     yaw_rad: float = 0.0
     base_height_m: float = 0.006  # static block under the free cards (20 cards' worth)
+    base_inset_m: float = 0.0  # the block's near (-x) side this far in from the cards' edge
     base_friction: float = 0.5  # above any card's: the lowest free card stays put
 
     def __post_init__(self) -> None:

@@ -127,10 +127,12 @@ def _deck(deck: CardDeckConfig, table_z_m: float) -> ObjectMjcf:
     half = (deck.card_size_m[0] / 2, deck.card_size_m[1] / 2, deck.card_thickness_m / 2)
     bodies, names = [], []
     if deck.base_height_m > 0:
-        base_half = (half[0], half[1], deck.base_height_m / 2)
+        base_half = (half[0] - deck.base_inset_m / 2, half[1], deck.base_height_m / 2)
+        c, s = math.cos(deck.yaw_rad), math.sin(deck.yaw_rad)
+        bx, by = cx + c * deck.base_inset_m / 2, cy + s * deck.base_inset_m / 2
         bodies.append(
             f'<geom name="deck_base" type="box" size="{fmt(*base_half)}"'
-            f' pos="{fmt(cx, cy, table_z_m + base_half[2])}" quat="{fmt(*quat)}"'
+            f' pos="{fmt(bx, by, table_z_m + base_half[2])}" quat="{fmt(*quat)}"'
             f' {_friction(deck.base_friction)} rgba="0.8 0.8 0.85 1"/>'
         )
     bottom_z_m = table_z_m + deck.base_height_m

@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 
 from trrg_bt.hal import Pose
+from trrg_bt.rotations import rotation_matrix, rotation_vector
 from trrg_bt.scene import Scene
 
 from .config import (
@@ -56,12 +57,14 @@ PEN_START_GAP_M = 0.02  # each roller this far from the pen at the start
 DECK_CARDS_RANGE = (4, 8)  # inclusive
 CARD_FRICTION_RANGE = (0.15, 0.30)  # per card; card-card contacts take the larger
 CARD_MASS_RANGE_KG = (0.0016, 0.0020)
-DECK_POSITION_JITTER_M = 0.005
+DECK_POSITION_JITTER_M = (0.003, 0.005)  # along the approach (x), across it (y)
 DECK_YAW_RANGE_RAD = (-math.radians(5.0), math.radians(5.0))
-DECK_TCP_XY_M = (0.45, 0.0)
-DECK_NEAR_EDGE_M = 0.005  # deck edge beyond the TCP along x: roller A over the deck
-DECK_START_GRIP_M = 0.02  # both fingers
-DECK_CLEARANCE_M = 0.02  # roller A's lowest point above the deck top at the start
+DECK_STAND_HEIGHT_M = 0.06  # the cards lie on a stand this high, roller A hangs below them
+DECK_OVERHANG_M = 0.036  # the cards' near edge sticks out over the stand's edge by this
+DECK_START_GRIP_M = 0.01  # both fingers: a 20 mm gap round the deck's edge
+DECK_APPROACH_M = 0.037  # roller contact lines this far in from the cards' edge after reaching
+DECK_PINCH_INSET_M = 0.007  # ... minus this: where the rollers pinch the cards
+DECK_ROLLERS_X_M = 0.45  # the roller centres' x at the start
 
 # sphere
 SPHERE_RADIUS_RANGE_M = (0.020, 0.030)
@@ -169,32 +172,48 @@ def build_pen(rng: np.random.Generator) -> SimSceneConfig:
 
 
 def build_card_deck(rng: np.random.Generator) -> SimSceneConfig:
-    """A deck on the table, roller A above it 35 mm in from its near edge, B over the table."""
+    """A deck on a stand, its near edge overhanging; the hand lies on its side facing it.
+
+    The grasp axis is vertical, finger A below the cards and B above, the fingers pointing
+    at the deck along +x with the deck's edge centred in the gap between the rollers
+    `DECK_APPROACH_M` in front of their contact lines: moving the TCP that far along +x
+    puts the cards' edge between the rollers, `DECK_PINCH_INSET_M` deep. Both sensing
+    patches then face the cards.
+    """
     base = _common(rng)
     n_cards = int(rng.integers(DECK_CARDS_RANGE[0], DECK_CARDS_RANGE[1] + 1))
     frictions = tuple(float(v) for v in rng.uniform(*CARD_FRICTION_RANGE, n_cards))
     mass_kg = _uniform(rng, CARD_MASS_RANGE_KG)
-    jitter = rng.uniform(-DECK_POSITION_JITTER_M, DECK_POSITION_JITTER_M, 2)
+    jitter_x = _uniform(rng, (-DECK_POSITION_JITTER_M[0], DECK_POSITION_JITTER_M[0]))
+    jitter_y = _uniform(rng, (-DECK_POSITION_JITTER_M[1], DECK_POSITION_JITTER_M[1]))
     yaw_rad = _uniform(rng, DECK_YAW_RANGE_RAD)
-    size_m = CardDeckConfig().card_size_m
-    tcp_x, tcp_y = DECK_TCP_XY_M
+    card = CardDeckConfig()
+    hand = base.hand
+    edge_x = DECK_ROLLERS_X_M + DECK_APPROACH_M - DECK_PINCH_INSET_M + jitter_x
     deck = CardDeckConfig(
         n_cards=n_cards,
         card_mass_kg=mass_kg,
         card_frictions=frictions,
-        center_m=(
-            tcp_x + DECK_NEAR_EDGE_M + size_m[0] / 2 + float(jitter[0]),
-            tcp_y + float(jitter[1]),
-        ),
+        center_m=(edge_x + card.card_size_m[0] / 2, jitter_y),
         yaw_rad=yaw_rad,
+        base_height_m=DECK_STAND_HEIGHT_M,
+        base_inset_m=DECK_OVERHANG_M,
     )
     table_z_m = base.table.top_z_m if base.table is not None else 0.0
-    lowest_m = base.hand.roller_center_z_m + base.hand.roller_radius_m
-    tcp_z = table_z_m + deck.top_z_m + lowest_m + DECK_CLEARANCE_M
+    mid_z = table_z_m + deck.base_height_m + n_cards * deck.card_thickness_m / 2
+    # tool down, turned about y until the fingers point along +x, then about x until A is below
+    rotation = (
+        rotation_matrix((math.pi, 0.0, 0.0))
+        @ rotation_matrix((0.0, -math.pi / 2, 0.0))
+        @ rotation_matrix(TOOL_DOWN_RAD)
+    )
+    midpoint_in_tool = np.array([0.0, 0.0, hand.roller_center_z_m])
+    tcp = np.array([DECK_ROLLERS_X_M, 0.0, mid_z]) - rotation @ midpoint_in_tool
+    rotation_rad = tuple(float(v) for v in rotation_vector(rotation))
     return replace(
         base,
         scene="card_deck",
-        tcp_pose=Pose((tcp_x, tcp_y, tcp_z), TOOL_DOWN_RAD),
+        tcp_pose=Pose(tuple(float(v) for v in tcp), rotation_rad),
         grip_start_m=(DECK_START_GRIP_M, DECK_START_GRIP_M),
         objects=(deck,),
     )
@@ -454,9 +473,10 @@ SCENES = (
     ),
     Scene(
         "card_deck",
-        "4-8 cards (88.9 x 63.5 x 0.3 mm, 1.6-2.0 g) on the table (position +-5 mm, yaw"
-        " +-5 deg), card friction 0.15-0.30 per card below the roller's 1.0-1.4; roller A"
-        " 20 mm above the deck, 35 mm in from its near edge, finger B over the table.",
+        "4-8 cards (88.9 x 63.5 x 0.3 mm, 1.6-2.0 g) on a 60 mm stand, their near edge"
+        " overhanging it by 36 mm (position +-3 mm along, +-5 mm across, yaw +-5 deg), card"
+        " friction 0.15-0.30 per card below the roller's 1.0-1.4; the hand on its side, A"
+        " below and B above the cards' edge, 37 mm short of pinching it 7 mm deep.",
         builders={"sim": build_card_deck},
     ),
     Scene(
