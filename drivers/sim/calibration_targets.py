@@ -2,88 +2,36 @@
 sensing patch is, seen through the mirror, as on the paper's calibration tool (Fig. 7B).
 
 Perception calibrates from these images alone (cv2.findChessboardCorners, then
-cv2.calibrateCamera), never from the simulator's optics numbers.
-
-Pattern convention: "7 x 8" is counted in inner corners. OpenCV's pattern size is
-(8, 7): 8 inner corners along a row (the board's x), 7 along a column (its y), i.e. a
-board of 9 x 8 squares. `Checkerboard.object_points` lists the corners in the order
-findChessboardCorners reports them (row by row, x fastest), in the board's frame.
+cv2.calibrateCamera), never from the simulator's optics numbers. The board and the tool's
+mounting poses are published hardware facts, defined once in `trrg_bt.calibration_tool`
+and re-exported here.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import cv2
 import numpy as np
+
+from trrg_bt import calibration_tool
+from trrg_bt.calibration_tool import BoardPose, Checkerboard, facing_pose
 
 from .gel_image import MJPG_STREAMER_QUALITY, jpeg_round_trip
 from .tactile_optics import TactileOptics
 
-
-@dataclass(frozen=True)
-class Checkerboard:
-    """A printed checkerboard; its frame has its origin at the first inner corner, x along
-    a row of 8 inner corners, y along a column of 7, z out of the back of the print."""
-
-    pattern_size: tuple[int, int] = (8, 7)  # inner corners (per row, per column), OpenCV order
-    square_m: float = 0.0030
-    border_squares: float = 1.0  # white margin round the squares
-
-    def object_points(self) -> np.ndarray:
-        """Inner corners (N x 3, float32, m) in the board frame, OpenCV's order."""
-        cols, rows = self.pattern_size
-        x, y = np.meshgrid(np.arange(cols), np.arange(rows))
-        pts = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1) * self.square_m
-        return pts.astype(np.float32)
-
-    def outline_m(self) -> np.ndarray:
-        """The print's four corners (4 x 3, board frame), white border included."""
-        cols, rows = self.pattern_size
-        m = (1 + self.border_squares) * self.square_m
-        x0, x1 = -m, (cols - 1) * self.square_m + m
-        y0, y1 = -m, (rows - 1) * self.square_m + m
-        return np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]], float)
-
-
-@dataclass(frozen=True)
-class BoardPose:
-    """Where a board is in the stator frame: p_stator = rotation @ p_board + origin_m."""
-
-    rotation: np.ndarray
-    origin_m: np.ndarray
-
-    def transform(self, points_board: np.ndarray) -> np.ndarray:
-        return np.asarray(points_board, float) @ self.rotation.T + self.origin_m
-
-
-def facing_pose(
-    board: Checkerboard,
-    center_m: tuple[float, float, float],
-    tilt_rad: tuple[float, float, float] = (0.0, 0.0, 0.0),
-) -> BoardPose:
-    """A board centred at `center_m` (stator frame), its print facing the rolling axis
-    (like a sheet laid on the sensing patch at v = 0), rows along the roller; then turned
-    by `tilt_rad` (rotation vector, stator frame) about its centre."""
-    # board x along the roller (+z), y around it (-y stator, i.e. +v), print towards -x
-    base = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]).T
-    turn, _ = cv2.Rodrigues(np.asarray(tilt_rad, float).reshape(3, 1))
-    rotation = turn @ base
-    cols, rows = board.pattern_size
-    middle = np.array([(cols - 1) / 2, (rows - 1) / 2, 0.0]) * board.square_m
-    return BoardPose(rotation, np.asarray(center_m, float) - rotation @ middle)
+__all__ = [
+    "BoardPose",
+    "Checkerboard",
+    "calibration_poses",
+    "facing_pose",
+    "render_checkerboard",
+    "tool_poses",
+]
 
 
 def tool_poses(optics: TactileOptics, board: Checkerboard) -> list[BoardPose]:
-    """The calibration tool's two known mounting positions on the stator (extrinsics):
-    flat on the sensing patch at mid-length, and the same turned 20 deg about the axis."""
-    radius = optics.roller.mid_radius_m
-    flat = facing_pose(board, (radius, 0.0, 0.0))
-    turned = facing_pose(
-        board, (radius * math.cos(0.35), -radius * math.sin(0.35), 0.0), (0, 0, -0.35)
-    )
-    return [flat, turned]
+    """The calibration tool's two known mounting positions on `optics`' stator (see
+    `trrg_bt.calibration_tool.tool_poses`)."""
+    return calibration_tool.tool_poses(board, optics.roller)
 
 
 def calibration_poses(
@@ -179,3 +127,50 @@ def _outline_samples(board: Checkerboard) -> np.ndarray:
     corners = board.outline_m()
     edges = [np.linspace(corners[i], corners[(i + 1) % 4], 12) for i in range(4)]
     return np.vstack(edges)
+
+
+def _corner_spacing_px(pixels: np.ndarray, board: Checkerboard) -> float:
+    grid = pixels.reshape(board.pattern_size[1], board.pattern_size[0], 2)
+    return min(
+        np.linalg.norm(np.diff(grid, axis=0), axis=-1).min(),
+        np.linalg.norm(np.diff(grid, axis=1), axis=-1).min(),
+    )
+
+
+def reaching_poses(
+    optics: TactileOptics, board: Checkerboard, rng: np.random.Generator, tries: int = 1500
+) -> list[BoardPose]:
+    """Boards wholly seen whose corners come nearest the sensing patch's corners and the
+    middles of its sides in the image: what a careful operator adds to random views so
+    the lens model is fitted, not extrapolated, out to the patch's edges."""
+    map_x, map_y = optics.unwarp_maps()
+    rows, cols = map_x.shape[0] - 1, map_x.shape[1] - 1
+    at_rows = [0, 0, rows, rows, 0, rows, rows // 2, rows // 2]
+    at_cols = [0, cols, 0, cols, cols // 2, cols // 2, 0, cols]
+    targets = np.stack([map_x[at_rows, at_cols], map_y[at_rows, at_cols]], axis=-1)
+    margin_px, (width, height) = 12, (optics.lens.width_px, optics.lens.height_px)
+    print_corners = board.outline_m()
+    outline = np.vstack(
+        [
+            np.linspace(a, b, 12)
+            for a, b in zip(print_corners, np.roll(print_corners, -1, 0), strict=True)
+        ]
+    )
+    candidates = []
+    for _ in range(tries):
+        center = (rng.uniform(0.010, 0.024), rng.uniform(-0.006, 0.006), rng.uniform(-0.02, 0.02))
+        tilt = (rng.uniform(-0.5, 0.5), rng.uniform(-0.8, 0.8), rng.uniform(-0.8, 0.8))
+        pose = facing_pose(board, center, tilt)
+        edge, visible = optics.project_points(pose.transform(outline))
+        inside = (edge[:, 0] > margin_px) & (edge[:, 0] < width - margin_px)
+        inside &= (edge[:, 1] > margin_px) & (edge[:, 1] < height - margin_px)
+        if not (visible.all() and inside.all()):
+            continue
+        corners, _ = optics.project_points(pose.transform(board.object_points()))
+        if _corner_spacing_px(corners, board) >= 9.0:  # smaller is rarely detected
+            candidates.append((pose, corners))
+    chosen = []
+    for target in targets:
+        reach = [np.linalg.norm(corners - target, axis=1).min() for _, corners in candidates]
+        chosen.append(candidates[int(np.argmin(reach))][0])
+    return chosen

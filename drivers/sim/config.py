@@ -364,6 +364,32 @@ class CameraTiming:
 
 
 @dataclass(frozen=True)
+class CheckerboardViews:
+    """The camera-calibration scene: instead of the gel, each tactile camera sees the
+    calibration tool's 7 x 8 checkerboard, as before the stator is assembled (Fig. 7B).
+
+    Frame k shows view k mod `views`: views 0 and 1 the tool's two known mounting
+    positions (the extrinsics), then `random_views` hand-held poses drawn from `seed`, then
+    `reaching_views` poses that bring corners out to the patch's corners and edges.
+    """
+
+    random_views: int = 10
+    reaching_views: int = 8
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.random_views + self.reaching_views < 3 or not 0 <= self.reaching_views <= 8:
+            raise ValueError(
+                "camera calibration needs >= 3 free views and 0-8 reaching views, got"
+                f" {self.random_views} + {self.reaching_views}"
+            )
+
+    @property
+    def views(self) -> int:
+        return 2 + self.random_views + self.reaching_views
+
+
+@dataclass(frozen=True)
 class SimSceneConfig:
     """One sim scene, fully built: start pose, hand, contact settings, table, objects."""
 
@@ -378,6 +404,7 @@ class SimSceneConfig:
     cameras: CameraTiming = field(default_factory=CameraTiming)
     protective_stop_force_n: float = 150.0  # net contact force on the hand that stops the arm
     history_s: float = 1.0  # how far back roller angles and contacts can be looked up
+    checkerboard: CheckerboardViews | None = None  # the cameras see a board, not the gel
 
     def __post_init__(self) -> None:
         for name, grip in zip(FINGERS, self.grip_start_m, strict=True):

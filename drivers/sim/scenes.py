@@ -22,6 +22,7 @@ from .config import (
     CalibBallConfig,
     CameraTiming,
     CardDeckConfig,
+    CheckerboardViews,
     ContactParams,
     CreditCardConfig,
     CupTurntableConfig,
@@ -407,6 +408,15 @@ def build_calib_slow_roll(rng: np.random.Generator) -> SimSceneConfig:
     return replace(base, scene="calib_slow_roll", tcp_pose=_jittered(rng, TCP_HOME_M))
 
 
+def build_calib_checkerboard(rng: np.random.Generator) -> SimSceneConfig:
+    """As empty, but the tactile cameras see the calibration tool's checkerboard."""
+    base = _common(rng)
+    views = CheckerboardViews(seed=int(rng.integers(2**31)))
+    return replace(
+        base, scene="calib_checkerboard", tcp_pose=_jittered(rng, TCP_HOME_M), checkerboard=views
+    )
+
+
 def build_calib_ball_press(rng: np.random.Generator) -> SimSceneConfig:
     """A static 4 mm ball on a stand just past the mid-plane: closing A presses it into A's
     sensing patch at (`along_roller_m`, `height_m`) of the `CalibBallConfig`."""
@@ -530,6 +540,14 @@ SCENES = (
         " (+-30 deg from roller A) fixed on a turntable (hinge about world z, damping"
         " 0.001-0.004 N m s/rad); the rollers either side at the cup's mid-height.",
         builders={"sim": build_cup_turntable},
+    ),
+    Scene(
+        "calib_checkerboard",
+        "Calibration: each tactile camera sees the calibration tool's 7 x 8 checkerboard"
+        " (3 mm squares) instead of the gel; frame k shows view k mod 20: the tool's two"
+        " mounting positions, 10 hand-held poses drawn from the seed, then 8 that reach the"
+        " patch's corners and edges.",
+        builders={"sim": build_calib_checkerboard},
     ),
     Scene(
         "calib_slow_roll",

@@ -5,6 +5,8 @@ At each capture (30 Hz per finger, `CameraTiming`) the backend calls `capture`, 
 measures the gel's deformation over the sensing patch and keeps it; the frame is rendered
 the first time `latest()` hands it out (rendering is deterministic in its inputs and the
 frame's seed, so a lazy frame is the same frame; frames nobody reads cost no rendering).
+In the camera-calibration scene (`SimSceneConfig.checkerboard`) a frame shows the
+calibration tool's checkerboard instead of the gel (calibration_targets.py).
 
 Indentation (the gel-compliance model). The sim's gel is lumped: the roller head sits on
 a spring of `HandParams.gel_normal_stiffness_n_m` (k_n), so the object barely penetrates
@@ -58,9 +60,16 @@ import numpy as np
 
 from trrg_bt.hal import FINGERS, CameraFrame, Clock
 
+from .calibration_targets import (
+    Checkerboard,
+    calibration_poses,
+    reaching_poses,
+    render_checkerboard,
+    tool_poses,
+)
 from .cameras import SimCamera, SimView
-from .config import CameraTiming
-from .gel_image import MJPG_STREAMER_QUALITY, GelRenderer
+from .config import CameraTiming, CheckerboardViews
+from .gel_image import MJPG_STREAMER_QUALITY, GelAppearance, GelRenderer
 from .history import RollerHistory
 from .tactile_optics import TactileOptics
 
@@ -77,6 +86,15 @@ COARSE_MARGIN_M = 0.001  # what the coarse rays may miss of a surface's nearest 
 TOUCH_GAP_M = 0.00025  # an object this close counts as touching (the mesh's facets: 0.06 mm)
 _VISUAL_GROUP = 1  # model.py's "visual" default class
 ROLLER_GROUP = 2  # the rollers' geoms, moved here by `attach_tactile_cameras` (see there)
+
+
+@functools.cache
+def sensor_fingerprint() -> str:
+    """A short hash of everything that shapes the simulated sensor's images."""
+    import hashlib
+
+    text = repr((TactileOptics(), GelAppearance(), GRID_SHAPE, MJPG_STREAMER_QUALITY))
+    return "sim-" + hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
 @functools.cache
@@ -158,6 +176,7 @@ class SimTactileCamera(SimCamera):
         grid_shape: tuple[int, int] = GRID_SHAPE,
         renderer: GelRenderer | None = None,
         jpeg_quality: int | None = MJPG_STREAMER_QUALITY,
+        checkerboard: CheckerboardViews | None = None,
     ):
         super().__init__(finger, timing)
         if gel_stiffness_n_m <= 0:
@@ -169,6 +188,7 @@ class SimTactileCamera(SimCamera):
         self._renderer = renderer if renderer is not None else shared_renderer()
         self._rays = PatchRays(self._renderer.optics, grid_shape)
         self._jpeg_quality = jpeg_quality
+        self._board_views = _board_views(self._renderer.optics, checkerboard, finger)
         self._geomgroup = np.ones(6, np.uint8)  # what the rays see: objects, not rollers
         self._geomgroup[[_VISUAL_GROUP, ROLLER_GROUP]] = 0
         self._geomgroup_rollers = self._geomgroup.copy()  # ... and the other roller
@@ -191,6 +211,10 @@ class SimTactileCamera(SimCamera):
     def render(self, capture: TactileCapture) -> np.ndarray:
         """The raw frame of `capture` (deterministic: the rng is seeded per frame)."""
         rng = np.random.default_rng([self._seed, FINGERS.index(self.finger), capture.sequence])
+        if self._board_views is not None:
+            board, poses = self._board_views
+            pose = poses[capture.sequence % len(poses)]
+            return render_checkerboard(self._renderer.optics, board, pose, rng, self._jpeg_quality)
         return self._renderer.render(
             capture.depth_m,
             capture.shear_m,
@@ -422,6 +446,17 @@ def _roller_contacts(model: mujoco.MjModel, data: mujoco.MjData, roller_geom: in
     return result
 
 
+def _board_views(optics: TactileOptics, views: CheckerboardViews | None, finger: str):
+    """The checkerboard and its poses per view for the camera-calibration scene, or None."""
+    if views is None:
+        return None
+    board = Checkerboard()
+    rng = np.random.default_rng([views.seed, FINGERS.index(finger)])
+    free = calibration_poses(optics, board, views.random_views, rng)
+    free += reaching_poses(optics, board, rng)[: views.reaching_views]
+    return board, [*tool_poses(optics, board), *free]
+
+
 def attach_tactile_cameras(backend, grid_shape: tuple[int, int] = GRID_SHAPE, **kwargs) -> None:
     """Give a `SimBackend` both fingers' cameras (its `devices.cameras["A"]`, `["B"]`).
 
@@ -442,6 +477,7 @@ def attach_tactile_cameras(backend, grid_shape: tuple[int, int] = GRID_SHAPE, **
                 backend.config.hand.gel_normal_stiffness_n_m,
                 seed=seed,
                 grid_shape=grid_shape,
+                checkerboard=backend.config.checkerboard,
                 **kwargs,
             )
         )

@@ -1,0 +1,83 @@
+"""Contact features of one depth map: where the object touches the roller, how large the
+contact is, which way it is elongated (the paper finds a pen's long axis this way).
+
+Works on the unwarped image's grid, which has the same pixel density both ways, so pixel
+statistics scale to millimetres on the roller surface by one factor.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+DEFAULT_CONTACT_DEPTH_MM = 0.04  # indentation that counts as contact: ~5x the depth noise
+DEFAULT_MIN_CONTACT_AREA_MM2 = 0.5
+
+
+@dataclass(frozen=True)
+class ContactFeatures:
+    """The contact region of one frame; `found` False means no contact (other fields 0)."""
+
+    found: bool
+    mask: np.ndarray  # H x W bool, the contact region
+    centroid_px: tuple[float, float] = (0.0, 0.0)  # (col, row), depth-weighted
+    area_mm2: float = 0.0
+    # rows: unit major and minor axis, (col, row) components
+    axes: np.ndarray = field(default_factory=lambda: np.eye(2))
+    axis_lengths_mm: tuple[float, float] = (0.0, 0.0)  # of the equal-moment ellipse
+    peak_depth_mm: float = 0.0
+    volume_mm3: float = 0.0
+
+
+def contact_features(
+    depth_mm: np.ndarray,
+    px_per_mm: float,
+    contact_depth_mm: float = DEFAULT_CONTACT_DEPTH_MM,
+    min_area_mm2: float = DEFAULT_MIN_CONTACT_AREA_MM2,
+) -> ContactFeatures:
+    """Contact mask, depth-weighted centroid, area, principal axes (PCA) and volume.
+
+    The mask keeps the connected regions deeper than `contact_depth_mm` whose area is at
+    least `min_area_mm2` (smaller specks are noise). Axis lengths are those of the
+    ellipse with the same second moments as the mask (4 sqrt(eigenvalue)).
+
+    Raises:
+        ValueError: a depth map that is not 2-D and finite, or a non-positive scale.
+    """
+    depth = np.asarray(depth_mm)
+    if depth.ndim != 2 or not np.all(np.isfinite(depth)):
+        raise ValueError(f"depth_mm must be a finite 2-D map, got shape {depth.shape}")
+    if not px_per_mm > 0:
+        raise ValueError(f"px_per_mm must be > 0, got {px_per_mm}")
+    mm2_per_px = 1.0 / px_per_mm**2
+    above = (depth > contact_depth_mm).astype(np.uint8)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(above, connectivity=8)
+    keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] * mm2_per_px >= min_area_mm2) + 1
+    mask = np.isin(labels, keep) if keep.size else np.zeros(depth.shape, bool)
+    if not mask.any():
+        return ContactFeatures(False, mask)
+    rows, cols = np.nonzero(mask)
+    weights = depth[rows, cols].astype(float)
+    total = weights.sum()
+    col_c, row_c = float(cols @ weights / total), float(rows @ weights / total)
+    d_col, d_row = cols - cols.mean(), rows - rows.mean()
+    covariance = np.cov(np.stack([d_col, d_row])) if rows.size > 1 else np.zeros((2, 2))
+    eigenvalues, eigenvectors = np.linalg.eigh(covariance)
+    order = eigenvalues.argsort()[::-1]
+    eigenvalues = np.clip(eigenvalues[order], 0.0, None)
+    axes = eigenvectors[:, order].T
+    axes = axes * np.where(axes[:, :1] < 0, -1.0, 1.0)  # major axis points towards +col
+    lengths = tuple(4.0 * math.sqrt(ev) / px_per_mm for ev in eigenvalues)
+    return ContactFeatures(
+        found=True,
+        mask=mask,
+        centroid_px=(col_c, row_c),
+        area_mm2=float(rows.size * mm2_per_px),
+        axes=axes,
+        axis_lengths_mm=(lengths[0], lengths[1]),
+        peak_depth_mm=float(weights.max()),
+        volume_mm3=float(total * mm2_per_px),
+    )
