@@ -560,19 +560,24 @@ def test_watch_shear_transient_settle_time_skips_the_onset_of_a_motion(mock_back
 
 
 def test_watch_shear_transient_tells_one_card_from_a_stack(mock_backend, trrg_plugins):
-    """The paper's card picking: roll the top cards with A until one card separates."""
+    """The paper's card picking: pinch the deck's edge, peel with A until one card is left."""
     backend = mock_backend("card_deck", seed=3)
     result, blackboard = run_yaml(
         tree(
             """
             sequence:
               children:
-                - move_linear: {offset_m: [0, 0, -0.022], speed_m_s: 0.05}
+                - move_linear: {offset_m: [0.037, 0, 0], speed_m_s: 0.05}
+                - grasp: {force_n: 4.0}
                 - parallel:
                     policy: success_on_one
                     children:
-                      - roll: {finger: A, speed_rad_s: 1.5}
-                      - watch_shear_transient: {finger: A, threshold_n_s: 20.0, timeout_s: 3.0}
+                      - roll: {finger: A, speed_rad_s: -1.5}
+                      - watch_shear_transient:
+                          finger: A
+                          threshold_n_s: 12.0
+                          settle_s: 0.3
+                          timeout_s: 3.0
             """
         ),
         backend,
@@ -580,8 +585,9 @@ def test_watch_shear_transient_tells_one_card_from_a_stack(mock_backend, trrg_pl
     )
     assert result.outcome == "success", result.message
     deck = backend.ground_truth().deck
-    assert deck.phase == "single" and deck.cards_in_grasp == 1
-    assert blackboard["/transient_time_s"] >= deck.separated_at_s
+    assert deck.phase == "single" and deck.cards_pinched == 1 and deck.cards_held == 0
+    assert deck.cards_pushed_in == deck.n_cards - 1 and len(deck.peeled_groups) >= 2
+    assert 0.0 <= blackboard["/transient_time_s"] - deck.separated_at_s < 0.1
 
 
 def test_watch_shear_transient_timeout_reports_the_peak(mock_backend):

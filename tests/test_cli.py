@@ -19,7 +19,7 @@ def test_card_pick_runs_on_the_mock_to_success(capsys):
     assert cli.run_main([CARD_PICK, "--backend", "mock"]) == 0
     out = capsys.readouterr().out
     assert "backend 'mock', scene 'card_deck'" in out
-    assert "card_pick/drive_until_one_card/watch_shear_transient  RUNNING -> SUCCESS" in out
+    assert "card_pick/peel_until_one_card/watch_shear_transient  RUNNING -> SUCCESS" in out
     assert "SUCCESS (exit code 0)" in out and "safe stop: ok" in out
 
 
@@ -48,8 +48,8 @@ def test_bad_tree_exits_2_with_locations(capsys, tmp_path):
     [
         (["--backend", "mok"], "unknown backend 'mok' (did you mean 'mock'?)"),
         (["--scene", "card_dek"], "unknown scene 'card_dek' (did you mean 'card_deck'?)"),
-        (["--set", "roll_speed_rad_s"], "--set expects key=value"),
-        (["--set", "roll_speed_rad_s=50"], "'speed_rad_s' = 50 is out of range"),
+        (["--set", "peel_speed_rad_s"], "--set expects key=value"),
+        (["--set", "peel_speed_rad_s=50"], "'speed_rad_s' = 50 is out of range"),
         (["--rate-hz", "0"], "argument --rate-hz: expected a positive number, got '0'"),
         (["--rate-hz", "nan"], "argument --rate-hz: expected a positive number, got 'nan'"),
         (["--timeout-s", "inf"], "argument --timeout-s: expected a positive number, got 'inf'"),
@@ -100,10 +100,10 @@ def test_nodes_lists_types_and_describes_one(capsys):
 def test_tree_prints_text_and_dot(capsys):
     assert cli.tree_main([CARD_PICK]) == 0
     text = capsys.readouterr().out
-    assert "drive_until_one_card" in text and "watch_shear_transient" in text
+    assert "peel_until_one_card" in text and "watch_shear_transient" in text
     assert cli.tree_main([CARD_PICK, "--dot"]) == 0
     dot = capsys.readouterr().out
-    assert dot.lstrip().startswith("digraph") and "card_pick/drive_until_one_card" in dot
+    assert dot.lstrip().startswith("digraph") and "card_pick/peel_until_one_card" in dot
 
 
 def test_installed_commands_exit_2_without_traceback(tmp_path):

@@ -11,7 +11,15 @@ from py_trees.common import Status
 
 from trrg_bt.backend import BackendOptions
 from trrg_bt.drivers.mock import Fault, MockBackend, ShearStep, TactileScript
-from trrg_bt.drivers.mock.scenes import DECK_CLEARANCE_M, PEN_RADIUS_RANGE_M, SEPARATION_RANGE_M
+from trrg_bt.drivers.mock.scenes import (
+    DECK_APPROACH_M,
+    DECK_CARDS_RANGE,
+    DECK_PINCH_INSET_M,
+    DECK_POSITION_JITTER_M,
+    INTERFACE_FRICTION_RANGE,
+    PEN_RADIUS_RANGE_M,
+    SINGLE_FRICTION_RANGE,
+)
 from trrg_bt.drivers.mock.tactile import MockTactileSensor
 from trrg_bt.errors import DriverFault
 from trrg_bt.hal import (
@@ -29,6 +37,10 @@ from trrg_bt.testing import run_behaviour
 
 R_ROLLER_M = 0.020
 DT_S = 0.01
+PINCH_N = 4.0  # the card_pick tree's pinch force
+PEEL_RAD_S = -1.5  # the card_pick tree's roller A speed: its surface moves into the deck
+THRESHOLD_N_S = 12.0  # the card_pick tree's transient threshold
+SETTLE_S = 0.3  # the card_pick tree's settle time
 
 
 # --- helpers -------------------------------------------------------------------------
@@ -60,14 +72,33 @@ def close_on(backend: MockBackend, force_n: float) -> None:
     tick(backend, 1.0)
 
 
-def press_deck(backend: MockBackend, press_m: float = 0.004) -> None:
-    """Lower the arm until roller A presses `press_m` into the deck top."""
+def move_by(backend: MockBackend, offset_m, speed_m_s: float = 0.1) -> None:
+    """Move the TCP by `offset_m` (base frame) and wait until it stops."""
     arm = backend.devices.arm
     pose = arm.read().tcp_pose
-    x, y, z = pose.position_m
-    arm.move_linear(Pose((x, y, z - DECK_CLEARANCE_M - press_m), pose.rotation_rad), 0.1, 1.0)
+    target = tuple(p + d for p, d in zip(pose.position_m, offset_m, strict=True))
+    arm.move_linear(Pose(target, pose.rotation_rad), speed_m_s, 1.0)
     tick(backend, 0.05)
-    tick_until(backend, lambda: not arm.read().moving, 2.0)
+    tick_until(backend, lambda: not arm.read().moving, 3.0)
+
+
+def pinch_deck(backend: MockBackend, reach_m: float = DECK_APPROACH_M) -> None:
+    """The card_pick tree's first two steps by hand: reach along +x, close on the edge."""
+    move_by(backend, (reach_m, 0.0, 0.0))
+    close_on(backend, PINCH_N)
+
+
+def deck(backend: MockBackend):
+    return backend.ground_truth().deck
+
+
+def roll_a(backend: MockBackend, speed_rad_s: float, duration_s: float, sensors=(), frames=None):
+    """Spin roller A for `duration_s`, then stop it."""
+    backend.devices.hand.read()
+    backend.devices.hand.A.command_roller_velocity(speed_rad_s)
+    tick(backend, duration_s, sensors, frames)
+    backend.devices.hand.A.command_roller_velocity(0.0)
+    tick(backend, DT_S)
 
 
 def hold_is_last(backend: MockBackend) -> None:
@@ -144,29 +175,6 @@ def test_pivoted_rollers_split_the_travel_into_turning_and_axial_motion(mock_bac
     assert after.axial_offset_m - truth.axial_offset_m == pytest.approx(
         travel_m * math.sin(pivot_rad), rel=1e-12
     )
-
-
-def test_card_moves_by_roller_angle_times_roller_radius(mock_backend):
-    backend = mock_backend("card_deck", 0)
-    press_deck(backend)
-    truth = backend.ground_truth()
-    assert truth.contact_force_n["A"] > 5.0 and truth.contact_force_n["B"] == 0.0
-    hand = backend.devices.hand
-    angle_rad = 0.1  # 2 mm: short of any separation distance
-    assert angle_rad * R_ROLLER_M < SEPARATION_RANGE_M[0]
-    hand.A.command_roller_angle(hand.A.state.roller_angle_rad + angle_rad)
-    tick(backend, 0.2)
-    deck = backend.ground_truth().deck
-    assert deck.drive_m == pytest.approx(angle_rad * R_ROLLER_M, rel=1e-12)
-    assert deck.phase == "sliding" and deck.cards_in_grasp == deck.stack_size
-
-
-def test_roller_in_the_air_drives_nothing(mock_backend):
-    backend = mock_backend("card_deck", 0)
-    backend.devices.hand.read()
-    backend.devices.hand.A.command_roller_velocity(5.0)
-    tick(backend, 0.5)
-    assert backend.ground_truth().deck.drive_m == 0.0
 
 
 # --- joints ----------------------------------------------------------------------------
@@ -269,9 +277,8 @@ def deck_run(backend: MockBackend) -> list[tuple]:
     """A fixed command sequence on the deck; everything observable, as plain tuples."""
     sensors = [MockTactileSensor(backend, f) for f in FINGERS]
     frames: list = []
-    press_deck(backend)
-    backend.devices.hand.A.command_roller_velocity(1.5)
-    tick(backend, 1.0, sensors, frames)
+    pinch_deck(backend)
+    roll_a(backend, PEEL_RAD_S, 1.0, sensors, frames)
     states = [f.__dict__ for f in backend.devices.hand.state.fingers.values()]
     frame_values = [
         (f.finger, f.sequence, f.capture_time_s, f.normal_force_n, f.shear_n)
@@ -287,73 +294,266 @@ def test_same_seed_same_run_different_seed_different_scene(mock_backend):
     other = deck_run(mock_backend("card_deck", 8))
     assert other != first
     a, b = mock_backend("card_deck", 7).config, mock_backend("card_deck", 8).config
-    assert a.deck.separation_distances_m != b.deck.separation_distances_m
+    assert a.deck.interface_frictions != b.deck.interface_frictions
     assert a.tactile.noise_seed != b.tactile.noise_seed
     pens = {mock_backend("pen", seed).config.pen.radius_m for seed in range(5)}
     assert len(pens) == 5
 
 
 # --- card deck -------------------------------------------------------------------------
-def roll_until_separated(backend: MockBackend, frames: list, speed_rad_s: float = 1.5) -> float:
-    sensors = [MockTactileSensor(backend, "A")]
-    press_deck(backend)
-    backend.devices.hand.A.command_roller_velocity(speed_rad_s)
-    tick_until(backend, lambda: backend.ground_truth().deck.phase == "single", 2.0, sensors, frames)
+def slip_groups(frictions: tuple[float, ...]) -> list[int]:
+    """Group sizes the weakest-interface rule predicts, from roller A's side up."""
+    groups, lowest = [], 0
+    while lowest < len(frictions):
+        weakest = min(range(lowest, len(frictions)), key=frictions.__getitem__)
+        groups.append(weakest + 1 - lowest)
+        lowest = weakest + 1
+    return groups
+
+
+def peel(backend: MockBackend, sensors=(), frames=None, timeout_s: float = 5.0) -> float:
+    """Roll A into the deck until only the top card is pinched, 0.3 s more, stop; start time."""
+    backend.devices.hand.read()
+    backend.devices.hand.A.command_roller_velocity(PEEL_RAD_S)
+    start_s = backend.clock.now_s()
+    tick_until(backend, lambda: deck(backend).phase == "single", timeout_s, sensors, frames)
     tick(backend, 0.3, sensors, frames)
-    return backend.ground_truth().deck.separated_at_s
+    backend.devices.hand.A.command_roller_velocity(0.0)
+    tick(backend, DT_S)
+    return start_s
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_card_stack_separates_with_a_shear_transient_leaving_one_card(mock_backend, seed):
+def test_scene_puts_the_hand_on_its_side_short_of_the_overhanging_edge(mock_backend):
+    for seed in range(20):
+        config = mock_backend("card_deck", seed).config
+        rotation = rotation_matrix(config.tcp_pose.rotation_rad)
+        np.testing.assert_allclose(rotation[:, 2], (1.0, 0.0, 0.0), atol=1e-12)  # fingers
+        np.testing.assert_allclose(rotation[:, 0], (0.0, 0.0, -1.0), atol=1e-12)  # A below
+        assert config.grip_start_m == (0.01, 0.01)
+        cards = config.deck
+        assert DECK_CARDS_RANGE[0] <= cards.n_cards <= DECK_CARDS_RANGE[1]
+        assert cards.stand_edge_x_m - cards.edge_x_m == pytest.approx(0.036)
+        contact_x_m = config.tcp_pose.position_m[0] + config.hand.roller_center_z_m
+        inset_m = contact_x_m + DECK_APPROACH_M - cards.edge_x_m
+        assert abs(inset_m - DECK_PINCH_INSET_M) <= DECK_POSITION_JITTER_M[0] + 1e-12
+        low, high = INTERFACE_FRICTION_RANGE
+        assert all(low <= f <= high for f in cards.interface_frictions)
+        assert len(slip_groups(cards.interface_frictions)) >= 2  # never all below the top
+        assert SINGLE_FRICTION_RANGE[0] <= cards.single_friction <= SINGLE_FRICTION_RANGE[1]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_reaching_and_closing_pinches_the_whole_edge(mock_backend, seed):
     backend = mock_backend("card_deck", seed)
+    cards = backend.config.deck
+    assert deck(backend).phase == "resting" and deck(backend).pinch_depth_m == 0.0
+    move_by(backend, (DECK_APPROACH_M, 0.0, 0.0))
+    assert deck(backend).phase == "resting"  # between the open rollers, not yet pinched
+    inset_m = deck(backend).pinch_depth_m
+    assert abs(inset_m - DECK_PINCH_INSET_M) <= DECK_POSITION_JITTER_M[0] + 1e-9
+    close_on(backend, PINCH_N)
+    truth = deck(backend)
+    assert truth.phase == "pinched" and truth.cards_pinched == cards.n_cards
+    fingers = backend.devices.hand.read().fingers
+    assert all(fingers[f].grip_force_n == pytest.approx(PINCH_N) for f in FINGERS)
+    width_m = fingers["A"].grip_position_m + fingers["B"].grip_position_m
+    squeeze_m = PINCH_N / cards.pinch_stiffness_n_m
+    assert width_m == pytest.approx(cards.n_cards * cards.card_thickness_m - squeeze_m)
+    assert truth.shear_on_a_n == 0.0 and truth.cards_held == 0
+
+
+@pytest.mark.parametrize(
+    "offset_m",
+    [(0.025, 0.0, 0.0), (0.0, 0.0, 0.0), (DECK_APPROACH_M, 0.0, 0.015)],
+    ids=["short", "no_reach", "above"],
+)
+def test_closing_beside_the_edge_pinches_nothing(mock_backend, offset_m):
+    backend = mock_backend("card_deck", 1)
+    move_by(backend, offset_m)
+    close_on(backend, PINCH_N)
+    fingers = backend.devices.hand.read().fingers
+    assert all(fingers[f].grip_force_n == 0.0 for f in FINGERS)
+    assert all(fingers[f].grip_position_m == 0.0 for f in FINGERS)
+    roll_a(backend, PEEL_RAD_S, 0.5)
+    move_by(backend, (-0.06, 0.0, 0.03))
+    truth = deck(backend)
+    assert truth.cards_pinched == 0 and truth.cards_held == 0 and truth.push_m == 0.0
+
+
+def test_a_slipping_group_moves_with_roller_a_beyond_what_its_gel_takes(mock_backend):
+    backend = mock_backend("card_deck", 0)
+    pinch_deck(backend)
+    cards = backend.config.deck
+    hand = backend.devices.hand
+    angle_rad = -0.15  # 3 mm of surface travel into the deck: short of any pinch depth
+    hand.A.command_roller_angle(hand.A.state.roller_angle_rad + angle_rad)
+    tick(backend, 0.2)
+    truth = deck(backend)
+    assert truth.push_m == pytest.approx(-angle_rad * R_ROLLER_M, rel=1e-12)
+    frictions = cards.interface_frictions
+    weakest = min(range(len(frictions)), key=frictions.__getitem__)
+    gel_m = frictions[weakest] * PINCH_N / cards.shear_stiffness_n_m
+    below, above = truth.card_shifts_m[: weakest + 1], truth.card_shifts_m[weakest + 1 :]
+    assert below == pytest.approx([truth.push_m - gel_m] * (weakest + 1), rel=1e-9)
+    assert set(above) == {0.0}  # held by B
+    assert truth.shear_on_a_n == pytest.approx(frictions[weakest] * PINCH_N, rel=1e-9)
+    assert truth.phase == "pinched"  # A holds still now: the gel keeps its load
+
+
+def test_roller_without_a_pinch_moves_no_card(mock_backend):
+    backend = mock_backend("card_deck", 0)
+    roll_a(backend, PEEL_RAD_S, 0.5)
+    truth = deck(backend)
+    assert truth.push_m == 0.0 and truth.phase == "resting"
+    assert set(truth.card_shifts_m) == {0.0}
+
+
+def test_groups_peel_off_at_the_weakest_interface_one_after_the_other(mock_backend):
+    frictions = (0.20, 0.16, 0.21, 0.18, 0.19)  # groups of 2, 2 and 1 below the top card
+    base = mock_backend("card_deck", 0).config.deck
+    cards = dataclasses.replace(base, n_cards=6, interface_frictions=frictions)
+    backend = mock_backend("card_deck", 0, deck=cards)
+    pinch_deck(backend)
+    depth_m = deck(backend).pinch_depth_m
+    backend.devices.hand.A.command_roller_velocity(PEEL_RAD_S)
+    interfaces, shears, left_at_m = [], {}, {}  # A's travel when each group had left
+    while deck(backend).phase != "single":
+        assert backend.clock.now_s() < 5.0
+        tick(backend, DT_S)
+        truth = deck(backend)
+        if truth.slip_interface is not None:
+            if not interfaces or interfaces[-1] != truth.slip_interface:
+                interfaces.append(truth.slip_interface)
+            shears.setdefault(truth.slip_interface, set()).add(round(truth.shear_on_a_n, 9))
+        left_at_m.setdefault(len(truth.peeled_groups), truth.push_m)
+    assert interfaces == [1, 3, 4]
+    for interface, seen in shears.items():  # low: card-on-card friction x the pinch
+        assert seen == {round(frictions[interface] * PINCH_N, 9)}
+    truth = deck(backend)
+    assert truth.peeled_groups == (2, 2, 1) == tuple(slip_groups(frictions))
+    assert truth.cards_pinched == 1 and truth.cards_pushed_in == 5
+    assert truth.separated_at_s == pytest.approx(backend.clock.now_s(), abs=DT_S)
+    # group k has left after A's gel took its interface's load and k pinch depths of travel
+    step_m = abs(PEEL_RAD_S) * R_ROLLER_M * DT_S
+    for k, interface in enumerate((1, 3, 4), start=1):
+        gel_m = frictions[interface] * PINCH_N / cards.shear_stiffness_n_m
+        assert left_at_m[k] == pytest.approx(gel_m + k * depth_m, abs=step_m)
+    shifts = truth.card_shifts_m
+    assert all(shift >= depth_m for shift in shifts[:5]) and shifts[5] == 0.0
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+def test_shear_jumps_once_only_the_top_card_is_left(mock_backend, seed):
+    backend = mock_backend("card_deck", seed)
+    cards = backend.config.deck
     frames: list = []
-    separated_s = roll_until_separated(backend, frames)
-    deck = backend.ground_truth().deck
-    assert deck.cards_in_grasp == 1 and deck.stack_size >= 2
-    before = [f for f in frames if f.capture_time_s < separated_s - 0.011]
-    after = [f for f in frames if f.capture_time_s >= separated_s - 0.011]
+    pinch_deck(backend)
+    start_s = peel(backend, [MockTactileSensor(backend, "A")], frames)
+    truth = deck(backend)
+    separated_s = truth.separated_at_s
+    assert separated_s - start_s > SETTLE_S + 0.03  # the jump comes after the tree's settle
+    settled = [f for f in frames if start_s + SETTLE_S < f.capture_time_s < separated_s]
+    after = [f for f in frames if separated_s <= f.capture_time_s < separated_s + 0.2]
+    assert max(f.shear_transient_n_s for f in settled) < THRESHOLD_N_S / 2
     peak = max(after, key=lambda f: f.shear_transient_n_s)
+    assert peak.shear_transient_n_s > 1.2 * THRESHOLD_N_S
     assert peak.capture_time_s - separated_s < 0.1
-    assert peak.shear_transient_n_s > 3 * max(f.shear_transient_n_s for f in before)
-    assert peak.shear_transient_n_s > 20.0
-    mean_shear = [abs(f.shear_n[1]) / f.normal_force_n for f in (before[-1], after[-1])]
-    assert mean_shear[0] < 0.25 < 0.5 < mean_shear[1]  # low while slipping, then a jump
+    slipping_n = max(abs(f.shear_n[1]) for f in settled)
+    assert slipping_n < max(cards.interface_frictions) * PINCH_N + 0.05  # about 1 N
+    single_n = cards.single_friction * PINCH_N  # about 2.5 N
+    assert abs(frames[-1].shear_n[1]) == pytest.approx(single_n, abs=0.05)
+    assert truth.cards_pinched == 1 and truth.phase == "single"
 
 
-def test_rolling_on_drives_the_card_out_and_drops_it(mock_backend):
-    backend = mock_backend("card_deck", 0)
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+def test_peel_withdraw_and_lift_take_exactly_the_top_card(mock_backend, seed):
+    backend = mock_backend("card_deck", seed)
     n_cards = backend.config.deck.n_cards
-    roll_until_separated(backend, [])
-    tick_until(backend, lambda: backend.ground_truth().deck.cards_dropped == 1, 2.0)
-    deck = backend.ground_truth().deck
-    assert deck.cards_on_deck == n_cards - 1 and deck.cards_in_grasp == 0
+    pinch_deck(backend)
+    peel(backend)
+    move_by(backend, (-0.06, 0.0, 0.0), 0.05)
+    assert deck(backend).phase == "held"
+    move_by(backend, (0.0, 0.0, 0.03), 0.05)
+    truth = deck(backend)
+    assert truth.cards_held == 1 and truth.held_cards == (n_cards - 1,)
+    assert truth.cards_dropped == 0 and truth.cards_pushed_in == n_cards - 1
+    assert truth.cards_on_deck == n_cards - 1
+    assert sum(truth.peeled_groups) == n_cards - 1 and len(truth.peeled_groups) >= 2
 
 
-@pytest.mark.parametrize("separate_first, cards", [(True, 1), (False, None)])
-def test_pinch_and_lift_takes_what_is_in_the_grasp(mock_backend, separate_first, cards):
+@pytest.mark.parametrize("rolled", ["none", "briefly", "first_group"])
+def test_withdrawing_before_the_peel_is_done_takes_several_cards(mock_backend, rolled):
+    backend = mock_backend("card_deck", 2)
+    cards = backend.config.deck
+    pinch_deck(backend)
+    if rolled == "briefly":
+        roll_a(backend, PEEL_RAD_S, 0.1)
+    elif rolled == "first_group":
+        backend.devices.hand.A.command_roller_velocity(PEEL_RAD_S)
+        tick_until(backend, lambda: deck(backend).peeled_groups, 3.0)
+        backend.devices.hand.A.command_roller_velocity(0.0)
+    move_by(backend, (-0.06, 0.0, 0.03), 0.05)
+    truth = deck(backend)
+    left = slip_groups(cards.interface_frictions)[0] if rolled == "first_group" else 0
+    assert truth.cards_held == cards.n_cards - left > 1
+    assert truth.held_cards == tuple(range(left, cards.n_cards))
+
+
+def test_rolling_the_wrong_way_pulls_the_bottom_cards_out_with_the_hand(mock_backend):
+    backend = mock_backend("card_deck", 3)
+    cards = backend.config.deck
+    pinch_deck(backend)
+    roll_a(backend, -PEEL_RAD_S, 0.5)  # A's surface moves out of the deck
+    truth = deck(backend)
+    first_group = slip_groups(cards.interface_frictions)[0]
+    assert truth.push_m < 0 and truth.peeled_groups == ()
+    assert all(shift < 0 for shift in truth.card_shifts_m[:first_group])
+    move_by(backend, (-0.06, 0.0, 0.03), 0.05)
+    truth = deck(backend)
+    assert truth.cards_held == cards.n_cards and 0 in truth.held_cards
+
+
+def test_a_card_dragged_through_the_pinch_falls_out_behind_the_rollers(mock_backend):
+    backend = mock_backend("card_deck", 3)
+    cards = backend.config.deck
+    pinch_deck(backend)
+    depth_m = deck(backend).pinch_depth_m
+    first_group = slip_groups(cards.interface_frictions)[0]
+    backend.devices.hand.A.command_roller_velocity(-PEEL_RAD_S)
+    tick_until(backend, lambda: deck(backend).cards_dropped, 5.0)
+    truth = deck(backend)
+    assert truth.cards_dropped == first_group
+    assert -truth.push_m == pytest.approx(cards.card_size_m[0] - depth_m, abs=0.002)
+
+
+def test_releasing_a_held_card_drops_it(mock_backend):
     backend = mock_backend("card_deck", 0)
-    hand, arm = backend.devices.hand, backend.devices.arm
-    if separate_first:
-        roll_until_separated(backend, [])
-    else:  # stop early: the whole slipping stack stands between the rollers
-        press_deck(backend)
-        hand.A.command_roller_angle(0.15)
-        tick(backend, 0.3)
-        cards = backend.ground_truth().deck.stack_size
-    hand.A.command_roller_velocity(0.0)
-    close_on(backend, 5.0)
-    pose = arm.read().tcp_pose
-    x, y, z = pose.position_m
-    arm.move_linear(Pose((x, y, z + 0.05), pose.rotation_rad), 0.1, 1.0)
-    tick(backend, 1.0)
-    deck = backend.ground_truth().deck
-    assert deck.phase == "lifted" and deck.cards_held == cards
-    assert deck.cards_on_deck == backend.config.deck.n_cards - cards
+    pinch_deck(backend)
+    peel(backend)
+    move_by(backend, (-0.06, 0.0, 0.0), 0.05)
+    assert deck(backend).cards_held == 1
+    hand = backend.devices.hand
     for finger in FINGERS:
-        hand.finger(finger).command_grip(0.03, 5.0)
-    tick(backend, 0.5)
-    deck = backend.ground_truth().deck
-    assert deck.cards_held == 0 and deck.cards_dropped == cards
+        hand.finger(finger).command_grip(0.01, 5.0)
+    tick(backend, 0.3)
+    truth = deck(backend)
+    assert truth.cards_held == 0 and truth.cards_dropped == 1 and truth.phase == "resting"
+
+
+def test_releasing_a_pinch_on_the_stand_drops_nothing(mock_backend):
+    backend = mock_backend("card_deck", 0)
+    pinch_deck(backend)
+    move_by(backend, (-0.02, 0.0, 0.0), 0.05)  # the cards' far end still on the stand
+    truth = deck(backend)
+    assert truth.phase == "pinched" and truth.cards_held == 0
+    assert all(shift == pytest.approx(-0.02, abs=1e-9) for shift in truth.card_shifts_m)
+    hand = backend.devices.hand
+    for finger in FINGERS:
+        hand.finger(finger).command_grip(0.01, 5.0)
+    tick(backend, 0.3)
+    truth = deck(backend)
+    assert truth.cards_dropped == 0 and truth.cards_on_deck == backend.config.deck.n_cards
+    assert truth.phase == "resting"
 
 
 # --- tactile sensor --------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Every tree shipped in trees/ loads and runs to success on the mock backend."""
+"""Every tree shipped in trees/ runs to success on the mock; card_pick judged by ground truth."""
 
 from __future__ import annotations
 
@@ -6,7 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from trrg_bt.launch import LaunchOptions, launch
+from trrg_bt.launch import LaunchOptions, launch, load_tree, make_backend, make_sensors
+from trrg_bt.plugin_manager import load_plugins
+from trrg_bt.runner import RunConfig, run_tree
 
 TREES = Path(__file__).parents[1] / "trees"
 RUNNABLE = sorted(p for p in TREES.rglob("*.yaml") if "lib" not in p.relative_to(TREES).parts)
@@ -18,17 +20,46 @@ def test_tree_runs_to_success(path):
     assert result.outcome == "success", f"{result.failing_path}: {result.message}"
 
 
+def run_card_pick(seed: int, sets: dict | None = None):
+    """card_pick.yaml on the mock with `seed`; the run's result and the deck's ground truth."""
+    plugins = load_plugins()
+    tree = load_tree(TREES / "card_pick.yaml", plugins, sets)
+    backend = make_backend(plugins, "mock", tree.scene, seed, 100.0)
+    result = run_tree(tree, backend, make_sensors(plugins, backend), RunConfig(timeout_s=30.0))
+    return result, backend.ground_truth().deck
+
+
+def picked_exactly_one_card(deck) -> bool:
+    """The scorer: the top card alone in the hand, nothing else lifted or dropped."""
+    top = deck.n_cards - 1
+    return (
+        deck.cards_held == 1
+        and deck.held_cards == (top,)
+        and deck.cards_dropped == 0
+        and deck.cards_on_deck == deck.n_cards - 1
+    )
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_card_pick_ends_holding_exactly_one_card(seed):
     """Judged from the mock's ground truth, not from the tree's own opinion."""
-    from trrg_bt.launch import load_tree, make_backend, make_sensors
-    from trrg_bt.plugin_manager import load_plugins
-    from trrg_bt.runner import RunConfig, run_tree
+    result, deck = run_card_pick(seed)
+    assert result.outcome == "success", f"{result.failing_path}: {result.message}"
+    assert picked_exactly_one_card(deck), deck
+    assert deck.phase == "held" and deck.separated_at_s is not None
+    assert sum(deck.peeled_groups) == deck.n_cards - 1  # the rest were pushed back in
 
-    plugins = load_plugins()
-    tree = load_tree(TREES / "card_pick.yaml", plugins)
-    backend = make_backend(plugins, "mock", tree.scene, seed, 100.0)
-    result = run_tree(tree, backend, make_sensors(plugins, backend), RunConfig(timeout_s=30.0))
-    deck = backend.ground_truth().deck
-    assert result.outcome == "success"
-    assert deck.phase == "lifted" and deck.cards_held == 1
+
+@pytest.mark.parametrize(
+    "sets",
+    [
+        {"peel_speed_rad_s": 1.5},  # the wrong way: A drags the bottom cards out
+        {"settle_s": 0.0, "transient_n_s": 2.0},  # the rolling's onset taken for the event
+        {"reach_offset_m": [0.025, 0.0, 0.0]},  # closes in front of the edge
+    ],
+    ids=["wrong_way", "onset_as_event", "short_reach"],
+)
+@pytest.mark.parametrize("seed", range(3))
+def test_card_pick_variants_that_do_not_pick_one_card(seed, sets):
+    _, deck = run_card_pick(seed, sets)
+    assert not picked_exactly_one_card(deck), deck

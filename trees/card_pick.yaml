@@ -1,37 +1,38 @@
-# Pick exactly one card off the top of a deck (the paper's card-picking demonstration).
+# Pick exactly one card off a deck (the paper's card-picking demonstration).
 #
-# Roller A presses on the deck and drives the top cards towards finger B. While several
-# cards slip together the shear on A stays low; when the stack separates and one card is
-# left against the roller, the shear jumps: that transient is the signal to stop rolling,
-# pinch the card between the rollers and lift it.
+# The hand lies on its side in front of the deck: roller A below the cards' overhanging
+# edge, roller B above. It reaches in and pinches the edge, then roller A pushes the cards
+# under the top one back into the deck while B holds still. The cards slip at their
+# weakest interface, a few at a time, and the shear on A stays at the card-on-card
+# friction; once only the top card is left between the rollers, A pushes on a card that
+# B grips, and the shear jumps. That transient is the signal to stop rolling, back out
+# with the one card and lift it.
 version: 1
 main: card_pick
 scene: card_deck
-description: pick one card from a deck by rolling it and watching for the shear transient
+description: pick one card from a deck by peeling the others back and watching for the shear transient
 blackboard:
-  press_offset_m: [0.0, 0.0, -0.022]  # lowers roller A onto the deck
-  roll_speed_rad_s: 1.5                # roller A while driving the top card
-  transient_n_s: 20.0                  # shear transient that says one card is left
+  reach_offset_m: [0.037, 0.0, 0.0]     # until the cards' edge is between the rollers
   pinch_force_n: 4.0
-  lift_offset_m: [0.0, 0.0, 0.05]
+  peel_speed_rad_s: -1.5                 # roller A's surface moves into the deck
+  settle_s: 0.3                          # the shear's rise as the rolling starts is no event
+  transient_n_s: 12.0                    # shear transient that says one card is left
+  withdraw_offset_m: [-0.06, 0.0, 0.0]
+  lift_offset_m: [0.0, 0.0, 0.03]
 trees:
   card_pick:
     sequence:
       children:
-        - subtree: {id: press_on_deck, ports: {offset_m: "{press_offset_m}"}}
-        - subtree: {id: drive_until_one_card, ports: {speed_rad_s: "{roll_speed_rad_s}", threshold_n_s: "{transient_n_s}"}}
+        - move_linear: {name: reach_deck_edge, offset_m: "{reach_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
         - grasp: {force_n: "{pinch_force_n}", timeout_s: 2.0}
-        - subtree: {id: lift, ports: {offset_m: "{lift_offset_m}"}}
+        - subtree: {id: peel_until_one_card, ports: {speed_rad_s: "{peel_speed_rad_s}", settle_s: "{settle_s}", threshold_n_s: "{transient_n_s}"}}
+        - stop_rollers: {}
+        - move_linear: {name: withdraw, offset_m: "{withdraw_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
+        - move_linear: {name: lift, offset_m: "{lift_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
 
-  press_on_deck:
-    move_linear: {offset_m: "{offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
-
-  drive_until_one_card:
+  peel_until_one_card:
     parallel:
       policy: success_on_one
       children:
         - roll: {finger: A, speed_rad_s: "{speed_rad_s}"}
-        - watch_shear_transient: {finger: A, threshold_n_s: "{threshold_n_s}", timeout_s: 5.0}
-
-  lift:
-    move_linear: {offset_m: "{offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
+        - watch_shear_transient: {finger: A, threshold_n_s: "{threshold_n_s}", settle_s: "{settle_s}", timeout_s: 8.0}

@@ -31,6 +31,7 @@ class Backend(ABC):
     doc: ClassVar[str] = ""
     realtime: ClassVar[bool] = False
     tactile_sensor: ClassVar[str | None] = None  # sensor type that reads this backend
+    self_calibrating: ClassVar[bool] = False  # may run the tactile calibration itself
     default_scene: ClassVar[str | None] = None
 
     def __init__(self, options: BackendOptions):
@@ -52,3 +53,12 @@ class Backend(ABC):
 
     def close(self) -> None:  # noqa: B027 - optional hook
         """Disconnect; called once, after the safe stop."""
+
+    def use_tactile_cameras(self) -> None:  # noqa: B027 - optional hook
+        """Called by a tactile sensor before it reads frames: backends whose cameras cost
+        nothing until asked for (the simulator's) turn them on here."""
+
+    def sensor_id(self, finger: str) -> str:
+        """Names `finger`'s physical tactile sensor, so that calibration files made for one
+        sensor are never applied to another."""
+        return "default"

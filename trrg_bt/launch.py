@@ -20,6 +20,9 @@ from trrg_bt.loader import Catalogue, load
 from trrg_bt.plugin_manager import Plugins, load_plugins
 from trrg_bt.runner import RunConfig, RunObserver, RunResult, run_tree
 from trrg_bt.sensing import Sensor
+from trrg_bt.tactile import tactile_key
+
+TACTILE_PREFIX = tactile_key("")
 
 # The simulator is the default once it is installed; until then the mock backend.
 DEFAULT_BACKENDS = ("sim", "mock")
@@ -96,10 +99,21 @@ def make_backend(
     return backend_cls(BackendOptions(seed=seed, scene=scene, scene_config=config, rate_hz=rate_hz))
 
 
-def make_sensors(plugins: Plugins, backend: Backend) -> list[Sensor]:
-    """One tactile sensor per finger, of the type the backend asks for."""
+def reads_tactile(tree: BuiltTree) -> bool:
+    """Whether any node of `tree` reads TactileFrames (a port on `/tactile/...`)."""
+    return any(
+        (port.default_key or "").startswith(TACTILE_PREFIX)
+        for node in tree.nodes
+        for port in getattr(node.behaviour, "inputs", ())
+    )
+
+
+def make_sensors(plugins: Plugins, backend: Backend, tree: BuiltTree | None = None) -> list[Sensor]:
+    """One tactile sensor per finger, of the type the backend asks for; none if `tree` is
+    given and reads no TactileFrames (the simulator's cameras and the perception pipeline
+    then cost nothing)."""
     kind = backend.tactile_sensor
-    if kind is None:
+    if kind is None or (tree is not None and not reads_tactile(tree)):
         return []
     if kind not in plugins.sensors:
         raise UsageError(f"backend '{backend.name}' needs sensor type '{kind}', not installed")
@@ -117,7 +131,7 @@ def launch(
     backend = make_backend(
         plugins, options.backend, options.scene or tree.scene, options.seed, options.rate_hz
     )
-    sensors = make_sensors(plugins, backend)
+    sensors = make_sensors(plugins, backend, tree)
     config = RunConfig(options.rate_hz, options.timeout_s, options.max_ticks)
     controllers = {name: plugins.controllers[name] for name in plugins.controllers}
     return run_tree(tree, backend, sensors, config, observers, controllers)

@@ -1,10 +1,10 @@
 """The mock backend: a deterministic in-memory hand and arm with scripted tactile signals.
 
-Modules: `backend` (MockBackend), `hand` (HAL device), `world` (the physics), `config`
-(MockSceneConfig and its parts), `scenes`, `tactile` (MockTactileSensor), `faults`,
-`truth` (ground truth), `plugin` (registration). Shared with the simulator, in
-`trrg_bt.drivers`: `kinematic_arm` (the HAL arm) over `tcp_motion`, `command_log`,
-`rate_limit`.
+Modules: `backend` (MockBackend), `hand` (HAL device), `world` (the physics), `deck`
+(the card deck's peeling model), `config` (MockSceneConfig and its parts), `scenes`,
+`tactile` (MockTactileSensor), `faults`, `truth` (ground truth), `plugin` (registration).
+Shared with the simulator, in `trrg_bt.drivers`: `kinematic_arm` (the HAL arm) over
+`tcp_motion`, `command_log`, `rate_limit`.
 """
 
 from trrg_bt.drivers.command_log import CommandLog, CommandRecord

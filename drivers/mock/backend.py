@@ -154,7 +154,7 @@ class MockBackend(Backend):
             self.arm.tcp.protective_stop()
             self._events.append(
                 f"arm: protective stop at t={self.clock.now_s():.2f} s: a roller was pressed"
-                f" into the table or deck with {force_n:.1f} N (limit {limit_n:g} N)"
+                f" into the table with {force_n:.1f} N (limit {limit_n:g} N)"
             )
 
     def _record_sample(self) -> None:

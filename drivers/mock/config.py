@@ -31,6 +31,11 @@ class HandLimits:
     fingertip_z_m: float = 0.20  # TCP to a roller's lowest point, along tool z
     hold_force_n: float = 0.5  # grip force on both fingers that counts as holding
 
+    @property
+    def roller_center_z_m(self) -> float:
+        """TCP to the rollers' axes (and their contact lines with a held object), along z."""
+        return self.fingertip_z_m - self.roller_radius_m
+
 
 @dataclass(frozen=True)
 class TactileConfig:
@@ -85,31 +90,43 @@ class PenConfig:
 
 @dataclass(frozen=True)
 class CardDeckConfig:
-    """A deck lying flat on the table; finger A's roller drives its top cards.
+    """A deck on a stand whose near edge the hand pinches; kinematic, 1-D along base x.
 
-    Card i (0 = the top card at the start) drags `stack_sizes[i]` cards along until the
-    roller has driven it `separation_distances_m[i]`; then it separates and is driven
-    out (dropped) after another `drive_out_distance_m`.
+    Cards are numbered from roller A's side: card 0 lies on A, card `n_cards - 1` (the
+    top card) under B. Interface i is between cards i and i + 1; `interface_frictions[i]`
+    is its friction coefficient. Every card's near edge starts at `edge_x_m` and the card
+    reaches `card_size_m[0]` beyond it; the stand's edge is `overhang_m` in from the
+    cards' edge. See drivers/mock/deck.py for how A's push peels the stack.
     """
 
-    center_m: Vector2 = (0.47, 0.0)  # deck centre on the table, base frame
-    yaw_rad: float = 0.0
-    card_size_m: Vector2 = (0.0889, 0.0635)  # poker card, long side along base x at yaw 0
+    n_cards: int = 6
+    edge_x_m: float = 0.48  # the cards' near edge, base x (the hand approaches along +x)
+    center_y_m: float = 0.0  # the deck's centre line across the approach, base y
+    mid_z_m: float = 0.0609  # the deck's mid-plane, base z
+    card_size_m: Vector2 = (0.0889, 0.0635)  # poker card: along the approach, across it
     card_thickness_m: float = 0.0003
-    n_cards: int = 12
-    stack_sizes: tuple[int, ...] = (3,) * 12
-    separation_distances_m: tuple[float, ...] = (0.008,) * 12
-    drive_out_distance_m: float = 0.025
-    stack_friction: float = 0.15  # shear / normal force while the stack slips together
-    single_friction: float = 0.7  # after separation (the card buckles against finger B)
-    shear_ramp_m: float = 0.004  # drive over which the slipping stack's shear builds up
-    min_drive_force_n: float = 0.5  # roller A needs this much normal force to drive
-    pinch_stiffness_n_m: float = 20000.0  # card edge between the rollers, per finger
+    overhang_m: float = 0.036  # the cards' edge beyond the stand's edge
+    interface_frictions: tuple[float, ...] = (0.20, 0.16, 0.21, 0.18, 0.19)
+    single_friction: float = 0.64  # A's shear / pinch force once it slips on the last card
+    shear_stiffness_n_m: float = 1000.0  # A's gel along its surface, while nothing slips
+    pinch_stiffness_n_m: float = 20000.0  # cards' edge between the rollers, per finger
+    edge_taper_m: float = 0.001  # a card edge less deep than this is only partly pinched
 
     def __post_init__(self) -> None:
-        for name in ("stack_sizes", "separation_distances_m"):
-            if len(getattr(self, name)) != self.n_cards:
-                raise ValueError(f"deck {name} needs one entry per card ({self.n_cards})")
+        if self.n_cards < 1:
+            raise ValueError(f"a deck needs at least one card, got n_cards={self.n_cards}")
+        if len(self.interface_frictions) != self.n_cards - 1:
+            raise ValueError(
+                f"deck interface_frictions needs one entry per card-card interface"
+                f" ({self.n_cards - 1}), got {len(self.interface_frictions)}"
+            )
+        if self.edge_taper_m <= 0 or self.shear_stiffness_n_m <= 0:
+            raise ValueError("deck edge_taper_m and shear_stiffness_n_m must be > 0")
+
+    @property
+    def stand_edge_x_m(self) -> float:
+        """Base x of the stand's edge: a card whose far end is nearer is off the stand."""
+        return self.edge_x_m + self.overhang_m
 
 
 @dataclass(frozen=True)
@@ -122,7 +139,7 @@ class MockSceneConfig:
     hand: HandLimits = field(default_factory=HandLimits)
     tactile: TactileConfig = field(default_factory=TactileConfig)
     table_z_m: float = 0.0
-    support_stiffness_n_m: float = 2000.0  # a roller pressed on the table or deck
+    support_stiffness_n_m: float = 2000.0  # a roller pressed on the table
     protective_stop_force_n: float = 100.0  # the arm stops if a roller is pushed harder
     pen: PenConfig | None = None
     deck: CardDeckConfig | None = None

@@ -31,21 +31,23 @@ PEN_RADIUS_RANGE_M = (0.004, 0.006)
 PEN_OFFSET_RANGE_M = (-0.001, 0.001)
 PEN_FRICTION_RANGE = (0.6, 1.0)
 
-DECK_CARDS_RANGE = (10, 20)  # inclusive
-DECK_POSITION_JITTER_M = 0.005
-DECK_YAW_RANGE_RAD = (-math.radians(5.0), math.radians(5.0))
-STACK_SIZE_RANGE = (2, 4)  # inclusive: cards the top card drags before separating
-SEPARATION_RANGE_M = (0.004, 0.012)
-DRIVE_OUT_RANGE_M = (0.020, 0.030)
-STACK_FRICTION_RANGE = (0.10, 0.20)
-SINGLE_FRICTION_RANGE = (0.55, 0.80)
+DECK_CARDS_RANGE = (4, 8)  # inclusive
+INTERFACE_FRICTION_RANGE = (0.15, 0.22)  # card on card, per interface
+SINGLE_FRICTION_RANGE = (0.60, 0.68)  # A's shear / pinch force once only the top card is left
+SHEAR_STIFFNESS_RANGE_N_M = (900.0, 1200.0)  # A's gel along its surface
+DECK_POSITION_JITTER_M = (0.002, 0.005)  # along the approach (x), across it (y)
+DECK_HEIGHT_JITTER_M = 0.001  # the deck's mid-plane from the hand's
 SUPPORT_STIFFNESS_RANGE_N_M = (1600.0, 2400.0)
 
-DECK_START_GRIP_M = 0.02  # both fingers
-DECK_NEAR_EDGE_M = 0.005  # deck edge beyond the TCP, along base x
-DECK_CLEARANCE_M = 0.02  # roller A's lowest point above the deck top at the start
+DECK_STAND_HEIGHT_M = 0.06  # the cards lie on a stand this high; roller A hangs below them
+DECK_OVERHANG_M = 0.036  # the cards' near edge sticks out over the stand's edge by this
+DECK_START_GRIP_M = 0.01  # both fingers: a 20 mm gap round the deck's edge
+DECK_APPROACH_M = 0.037  # reaching this far along +x puts the rollers' contact line ...
+DECK_PINCH_INSET_M = 0.007  # ... this deep past the cards' edge
+DECK_ROLLERS_X_M = 0.45  # the rollers' contact line, base x, at the start
 
 _DOWN = (math.pi, 0.0, 0.0)  # tool z pointing at the table
+_ON_ITS_SIDE = (0.0, math.pi / 2, 0.0)  # tool z (fingers) along +x, tool x (finger A) down
 
 
 def build_empty(rng: np.random.Generator) -> MockSceneConfig:
@@ -68,41 +70,44 @@ def build_pen(rng: np.random.Generator) -> MockSceneConfig:
 
 
 def build_card_deck(rng: np.random.Generator) -> MockSceneConfig:
-    """A deck on the table, roller A above its near edge and finger B beyond it."""
+    """A deck on a stand, its near edge overhanging; the hand lies on its side facing it.
+
+    Finger A is below the cards and B above, the deck's edge in the 20 mm gap between
+    the rollers, `DECK_APPROACH_M` short of having it `DECK_PINCH_INSET_M` deep between
+    them. Interface frictions are drawn per interface; if the one under the top card came
+    out the weakest (the whole stack below the top card would slip as one group and the
+    top card be alone within ~0.27 s of rolling, inside the tree's settle window), it
+    trades values with a random other interface, so at least two groups peel off.
+    """
     tactile = _tactile(rng)
-    n_cards = int(rng.integers(DECK_CARDS_RANGE[0], DECK_CARDS_RANGE[1] + 1))
-    thickness_m = 0.0003
-    size_m = (0.0889, 0.0635)
-    jitter = rng.uniform(-DECK_POSITION_JITTER_M, DECK_POSITION_JITTER_M, 2)
-    yaw_rad = float(rng.uniform(*DECK_YAW_RANGE_RAD))
-    stack_sizes = tuple(
-        int(v) for v in rng.integers(STACK_SIZE_RANGE[0], STACK_SIZE_RANGE[1] + 1, n_cards)
-    )
-    separations = tuple(float(v) for v in rng.uniform(*SEPARATION_RANGE_M, n_cards))
     hand = HandLimits()
-    # the deck's near edge 5 mm past the TCP along base x: roller A stays over the deck
-    # (35 mm in at the start, 15 mm with the fingers closed), finger B over the table
-    tcp_x_m, tcp_y_m = 0.45, 0.0
+    n_cards = int(rng.integers(DECK_CARDS_RANGE[0], DECK_CARDS_RANGE[1] + 1))
+    frictions = [float(v) for v in rng.uniform(*INTERFACE_FRICTION_RANGE, n_cards - 1)]
+    swap = int(rng.integers(0, max(1, n_cards - 2)))
+    top = n_cards - 2  # the interface under the top card
+    if n_cards >= 3 and min(range(n_cards - 1), key=frictions.__getitem__) == top:
+        frictions[top], frictions[swap] = frictions[swap], frictions[top]
+    jitter_x_m = float(rng.uniform(-DECK_POSITION_JITTER_M[0], DECK_POSITION_JITTER_M[0]))
+    jitter_y_m = float(rng.uniform(-DECK_POSITION_JITTER_M[1], DECK_POSITION_JITTER_M[1]))
+    jitter_z_m = float(rng.uniform(-DECK_HEIGHT_JITTER_M, DECK_HEIGHT_JITTER_M))
+    thickness_m = CardDeckConfig().card_thickness_m
+    mid_z_m = DECK_STAND_HEIGHT_M + n_cards * thickness_m / 2
     deck = CardDeckConfig(
-        center_m=(
-            tcp_x_m + DECK_NEAR_EDGE_M + size_m[0] / 2 + float(jitter[0]),
-            tcp_y_m + float(jitter[1]),
-        ),
-        yaw_rad=yaw_rad,
-        card_size_m=size_m,
-        card_thickness_m=thickness_m,
         n_cards=n_cards,
-        stack_sizes=stack_sizes,
-        separation_distances_m=separations,
-        drive_out_distance_m=float(rng.uniform(*DRIVE_OUT_RANGE_M)),
-        stack_friction=float(rng.uniform(*STACK_FRICTION_RANGE)),
+        edge_x_m=DECK_ROLLERS_X_M + DECK_APPROACH_M - DECK_PINCH_INSET_M + jitter_x_m,
+        center_y_m=jitter_y_m,
+        mid_z_m=mid_z_m + jitter_z_m,
+        card_thickness_m=thickness_m,
+        overhang_m=DECK_OVERHANG_M,
+        interface_frictions=tuple(frictions),
         single_friction=float(rng.uniform(*SINGLE_FRICTION_RANGE)),
+        shear_stiffness_n_m=float(rng.uniform(*SHEAR_STIFFNESS_RANGE_N_M)),
     )
-    deck_top_z_m = n_cards * thickness_m
-    tcp_z_m = deck_top_z_m + hand.fingertip_z_m + DECK_CLEARANCE_M
+    # on its side the tool z axis is base +x: the TCP sits behind the contact line
+    tcp_m = (DECK_ROLLERS_X_M - hand.roller_center_z_m, 0.0, mid_z_m)
     return MockSceneConfig(
         scene="card_deck",
-        tcp_pose=Pose((tcp_x_m, tcp_y_m, tcp_z_m), _DOWN),
+        tcp_pose=Pose(tcp_m, _ON_ITS_SIDE),
         grip_start_m=(DECK_START_GRIP_M, DECK_START_GRIP_M),
         hand=hand,
         tactile=tactile,
@@ -140,10 +145,11 @@ SCENES = (
     ),
     Scene(
         "card_deck",
-        "A deck of 10-20 cards on the table (position +-5 mm, yaw +-5 deg), roller A 20 mm"
-        " above its near edge. Rolling A drags the top 2-4 cards together until the top"
-        " card has moved 4-12 mm, then one card separates (shear jumps: friction 0.10-0.20"
-        " -> 0.55-0.80); 20-30 mm more drives it out and drops it.",
+        "4-8 cards on a 60 mm stand, their near edge overhanging it by 36 mm (+-2 mm along,"
+        " +-5 mm across); the hand on its side, A below and B above the edge, 37 mm short"
+        " of pinching it 7 mm deep. Rolling A into the deck (negative speed) slips the"
+        " weakest interface, card friction 0.15-0.22, a group at a time (at least two"
+        " groups); with only the top card left the shear jumps to 0.60-0.68 x the pinch.",
         builders={"mock": build_card_deck},
     ),
 )

@@ -3,7 +3,8 @@
 It stands in for the whole camera + perception pipeline: contact and forces come from
 the world (as sampled at each frame's capture time), location and extra shear from the
 scene's `TactileScript`, and `shear_transient_n_s` from the same detector the real
-pipeline uses.
+pipeline uses. On the card deck the world's shear is the deck model's (drivers/mock/deck.py):
+low while card groups slip, a climb once roller A slips on the last card.
 """
 
 from __future__ import annotations

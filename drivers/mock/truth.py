@@ -21,15 +21,29 @@ class PenTruth:
 
 @dataclass(frozen=True)
 class DeckTruth:
-    phase: str  # resting | sliding | single | lifted
-    cards_on_deck: int
-    cards_in_grasp: int  # cards moving with roller A or pinched between the rollers
-    cards_held: int  # cards lifted off the deck in the pinch
-    cards_dropped: int  # driven out or released
-    drive_m: float  # how far roller A has driven the current top card
-    stack_size: int  # cards the current top card drags before separating
-    separation_distance_m: float
-    separated_at_s: float | None  # time of the latest separation
+    """The card deck (drivers/mock/deck.py); cards count from roller A's side (0) to the top.
+
+    A scorer of card picking wants `cards_held == 1` (and `held_cards` the top card) with
+    nothing dropped; `separated_at_s` is when the single-card state began: the moment the
+    last group below the top card left the pinch, so only the top card was left between
+    the rollers (None if that never happened).
+    """
+
+    phase: str  # resting | pinched | slipping | single | held
+    n_cards: int
+    cards_on_deck: int  # on the stand, pinched or not
+    cards_pinched: int  # between the rollers with both fingers holding
+    cards_held: int  # pinched and off the stand: what the hand has taken
+    held_cards: tuple[int, ...]  # their indices
+    cards_dropped: int  # fell: released off the stand or dragged through the pinch
+    cards_pushed_in: int  # pushed out of the pinch into the deck by roller A
+    peeled_groups: tuple[int, ...]  # sizes of the groups pushed in, in order
+    card_shifts_m: tuple[float, ...]  # each card's near edge from its start, + into the deck
+    slip_interface: int | None  # the interface slipping now (i: between cards i and i+1)
+    push_m: float  # roller A's surface travel towards the deck while pinching, total
+    pinch_depth_m: float  # the top card's edge between the rollers, 0 if it is not
+    shear_on_a_n: float  # the deck's shear on roller A (before sensor noise)
+    separated_at_s: float | None
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,10 @@
 """The mock's physics: finger joints, the object between the rollers, the table and deck.
 
 Kinematic and exact rather than realistic: joints are rate-limited toward their
-commands, contacts are linear springs capped by the force limit, and objects roll
-without slip (pen angle = roller angle x R_roller / r_pen; a card moves roller angle x
-R_roller). That makes the relations behaviours rely on testable to float precision.
+commands, contacts are linear springs capped by the force limit, and a pen rolls
+without slip (pen angle = roller angle x R_roller / r_pen). A slipping card group moves
+with roller A's surface, beyond what A's gel takes up (drivers/mock/deck.py). That makes
+the relations behaviours rely on testable to float precision.
 """
 
 from __future__ import annotations
@@ -23,25 +24,22 @@ from trrg_bt.hal import (
     FingerState,
     HandCommand,
 )
+from trrg_bt.rotations import rotation_matrix
 
 from .config import MockSceneConfig, Vector2
+from .deck import CAPTURE_M, DeckModel
 from .truth import DeckTruth, PenTruth
 
 SLIP_SPEED_REF_M_S = 0.001  # pen slip speed at which friction is ~fully developed
-
-# card deck phases
-RESTING = "resting"  # nothing driven
-SLIDING = "sliding"  # the top stack slips along together (low shear)
-SINGLE = "single"  # the stack has separated: one card left, pushed against finger B
-LIFTED = "lifted"  # cards pinched between the rollers and lifted off the deck
+ALIGNED_COS = 0.9  # grasp axis this close to vertical, fingers to +x: aligned with the deck
 
 
 @dataclass(frozen=True)
 class FingerContact:
     """What one roller feels, the mock tactile sensor's input.
 
-    The normal force is the grip force plus the table/deck contact; shear opposes the
-    roller surface's motion, along the roller's circumference (y).
+    The normal force is the grip force plus the table contact; shear opposes the roller
+    surface's motion, along the roller's circumference (y).
     """
 
     normal_force_n: float
@@ -59,7 +57,6 @@ class _Finger:
         self.roller_angle_rad = 0.0
         self.roller_velocity_rad_s = 0.0
         self.support_force_n = 0.0
-        self.over_deck = False
         self.shear_n: Vector2 = (0.0, 0.0)
         self.servo_failed = False
 
@@ -81,14 +78,14 @@ class HandWorld:
         self.gap_force_n = 0.0  # squeeze on the object between the rollers
         self.pen_angle_rad = 0.0
         self.pen_axial_offset_m = 0.0
-        deck = config.deck
-        self.cards_on_deck = deck.n_cards if deck else 0
-        self.deck_phase = RESTING
-        self.drive_m = 0.0
-        self.drive_sign = 1.0
-        self.cards_held = 0
-        self.cards_dropped = 0
-        self.separated_at_s: float | None = None
+        self.deck: DeckModel | None = None
+        self.deck_offset_m = 0.0  # the deck's mid-plane from the hand's, towards A
+        if config.deck is not None:
+            position_m = np.asarray(config.tcp_pose.position_m, dtype=float)
+            rotation = rotation_matrix(config.tcp_pose.rotation_rad)
+            contact_x_m, _ = self._deck_alignment(position_m, rotation)
+            self.deck = DeckModel(config.deck, contact_x_m)
+            self.gap_center_m = self.deck_offset_m
 
     # --- reading ---------------------------------------------------------------------
     def finger_state(self, name: str) -> FingerState:
@@ -113,15 +110,6 @@ class HandWorld:
         hold_n = self.limits.hold_force_n
         return all(f.grip_force_n >= hold_n for f in self.fingers.values())
 
-    def cards_in_grasp(self) -> int:
-        if self.deck_phase == SLIDING:
-            return min(self._deck_index_value("stack_sizes"), self.cards_on_deck)
-        if self.deck_phase == SINGLE:
-            return 1
-        if self.deck_phase == LIFTED:
-            return self.cards_held
-        return 0
-
     def pen_truth(self) -> PenTruth | None:
         pen = self.config.pen
         if pen is None:
@@ -129,19 +117,7 @@ class HandWorld:
         return PenTruth(pen.radius_m, self.pen_angle_rad, self.pen_axial_offset_m, self.holding())
 
     def deck_truth(self) -> DeckTruth | None:
-        if self.config.deck is None:
-            return None
-        return DeckTruth(
-            phase=self.deck_phase,
-            cards_on_deck=self.cards_on_deck,
-            cards_in_grasp=self.cards_in_grasp(),
-            cards_held=self.cards_held,
-            cards_dropped=self.cards_dropped,
-            drive_m=self.drive_m,
-            stack_size=self._deck_index_value("stack_sizes"),
-            separation_distance_m=self._deck_index_value("separation_distances_m"),
-            separated_at_s=self.separated_at_s,
-        )
+        return self.deck.truth() if self.deck is not None else None
 
     # --- stepping --------------------------------------------------------------------
     def advance(
@@ -154,13 +130,21 @@ class HandWorld:
             name: self._move_joints(f, self.command.fingers[name], dt_s)
             for name, f in self.fingers.items()
         }
+        if self.deck is not None:
+            contact_x_m, aligned = self._deck_alignment(tcp_position_m, tcp_rotation)
+            self.deck.locate(contact_x_m, aligned)
         self._squeeze(dt_s)
         for name, f in self.fingers.items():
             self._support(name, f, tcp_position_m, tcp_rotation)
         if self.config.pen is not None:
             self._roll_pen(surface_m, dt_s)
-        if self.config.deck is not None:
-            self._drive_deck(surface_m["A"], now_s)
+        if self.deck is not None:
+            # negative roller angles move A's surface towards the fingertips (tool z)
+            push_m = -surface_m["A"] * float(tcp_rotation[0, 2])
+            self.deck.advance(contact_x_m, push_m, self.gap_force_n, self.holding(), now_s)
+            shear_n = self.deck.shear_n()
+            self.fingers["A"].shear_n = (0.0, shear_n)
+            self.fingers["B"].shear_n = (0.0, -shear_n)  # B holds the stack against A's push
 
     def _move_joints(self, f: _Finger, cmd: FingerCommand, dt_s: float) -> float:
         """Pivot and roller toward their commands; returns the roller surface travel (m)."""
@@ -182,17 +166,15 @@ class HandWorld:
         pen = self.config.pen
         if pen is not None:
             return 2.0 * pen.radius_m, pen.stiffness_n_m
-        deck = self.config.deck
-        cards = self.cards_in_grasp()
-        if deck is not None and cards > 0:  # the driven cards' edges stand up by roller A
-            return cards * deck.card_thickness_m, deck.pinch_stiffness_n_m
+        if self.deck is not None and self.deck.between:
+            return self.deck.width_m(), self.config.deck.pinch_stiffness_n_m
         return None
 
     def _squeeze(self, dt_s: float) -> None:
         """Both base joints: rate-limited, stopped by the object, force capped by the limits.
 
-        The object floats along the grasp axis (a pen on a stand, card edges leaning on
-        roller A): one finger alone pushes it along; squeezed between both, it presses
+        The object floats along the grasp axis (a pen on a stand, the deck's flexible
+        edge): one finger alone pushes it along; squeezed between both, it presses
         back on each finger with the same force, which the current-limited servos cap at
         the lower of the two limits by letting the weaker finger yield.
         """
@@ -207,8 +189,8 @@ class HandWorld:
             proposed_m[name] = move_toward(f.grip_m, target_m, step_m)
             limit_n[name] = min(max(cmd.grip_force_limit_n, 0.0), MAX_GRIP_FORCE_N)
         gap = self._gap_object()
-        if gap is not None and self.config.deck is not None and self.gap_force_n == 0.0:
-            self.gap_center_m = proposed_m["A"] - gap[0] / 2  # cards lean on roller A
+        if gap is not None and self.deck is not None and self.gap_force_n == 0.0:
+            self.gap_center_m = self.deck_offset_m  # an unpinched edge lies in the deck plane
         force_n = 0.0
         a_m, b_m = proposed_m["A"], proposed_m["B"]
         if gap is not None:
@@ -238,26 +220,41 @@ class HandWorld:
         self.gap_force_n = force_n
 
     def _support(self, name: str, f: _Finger, position_m: np.ndarray, rotation: np.ndarray) -> None:
-        """The roller's lowest point against the table or the deck top (a linear spring)."""
+        """The roller's lowest point against the table (a linear spring), any hand pose."""
         side = 1.0 if name == "A" else -1.0
-        offset = np.array([side * (f.grip_m + self.limits.roller_radius_m), 0.0, 0.0])
-        offset[2] = self.limits.fingertip_z_m
-        point = position_m + rotation @ offset
-        f.over_deck = self._over_deck(point[0], point[1])
-        top_z = self.config.table_z_m
-        if f.over_deck:
-            top_z += self.cards_on_deck * self.config.deck.card_thickness_m
-        f.support_force_n = self.config.support_stiffness_n_m * max(0.0, float(top_z - point[2]))
+        radius_m = self.limits.roller_radius_m
+        center = position_m + rotation @ np.array(
+            [side * (f.grip_m + radius_m), 0.0, self.limits.roller_center_z_m]
+        )
+        axis = rotation[:, 1]  # the roller's axis (pivot ignored)
+        down = np.array([0.0, 0.0, -1.0])
+        down = down - (down @ axis) * axis
+        norm = float(np.linalg.norm(down))
+        lowest_z_m = center[2] - (radius_m * norm if norm > 1e-9 else 0.0)
+        depth_m = self.config.table_z_m - float(lowest_z_m)
+        f.support_force_n = self.config.support_stiffness_n_m * max(0.0, depth_m)
         f.shear_n = (0.0, 0.0)
 
-    def _over_deck(self, x_m: float, y_m: float) -> bool:
+    def _deck_alignment(self, position_m: np.ndarray, rotation: np.ndarray) -> tuple[float, bool]:
+        """The rollers' contact line x, and whether they would close on the deck's edge.
+
+        Aligned: grasp axis vertical, fingers pointing at the deck (+x), the deck's
+        mid-plane within CAPTURE_M of the hand's and the hand within the cards' width.
+        Also updates `deck_offset_m`.
+        """
         deck = self.config.deck
-        if deck is None or self.cards_on_deck == 0:
-            return False
-        dx, dy = x_m - deck.center_m[0], y_m - deck.center_m[1]
-        c, s = math.cos(deck.yaw_rad), math.sin(deck.yaw_rad)
-        along, across = c * dx + s * dy, -s * dx + c * dy
-        return abs(along) <= deck.card_size_m[0] / 2 and abs(across) <= deck.card_size_m[1] / 2
+        assert deck is not None
+        mid = position_m + rotation @ np.array([0.0, 0.0, self.limits.roller_center_z_m])
+        grasp, approach = rotation[:, 0], rotation[:, 2]  # towards A; along the fingers
+        aligned = abs(grasp[2]) >= ALIGNED_COS and approach[0] >= ALIGNED_COS
+        if abs(grasp[2]) > 1e-9:
+            self.deck_offset_m = float((deck.mid_z_m - mid[2]) / grasp[2])
+        aligned = (
+            aligned
+            and abs(self.deck_offset_m) <= CAPTURE_M
+            and abs(float(mid[1]) - deck.center_y_m) <= deck.card_size_m[1] / 2
+        )
+        return float(mid[0]), aligned
 
     def _roll_pen(self, surface_m: dict[str, float], dt_s: float) -> None:
         """A held pen rolls with the mean roller surface travel; pivots steer it axially.
@@ -278,66 +275,3 @@ class HandWorld:
             slip_m_s = (rolled[FINGERS.index(name)] - mean_rolled) / dt_s
             friction_n = pen.friction * f.grip_force_n
             f.shear_n = (0.0, -friction_n * math.tanh(slip_m_s / SLIP_SPEED_REF_M_S))
-
-    def _drive_deck(self, surface_a_m: float, now_s: float) -> None:
-        """Roller A drives the top cards: slip together, separate, drop; pinch to lift."""
-        deck = self.config.deck
-        assert deck is not None
-        a = self.fingers["A"]
-        on_deck = a.over_deck and a.support_force_n >= deck.min_drive_force_n
-        pinched = self.holding()
-        if self.deck_phase in (SLIDING, SINGLE) and not on_deck:
-            if pinched:  # lifted off the deck between the rollers
-                self.cards_held = self.cards_in_grasp()
-                self.cards_on_deck -= self.cards_held
-                self.deck_phase = LIFTED
-            else:  # the driven cards fall back on the deck
-                self.deck_phase = RESTING
-            self.drive_m = 0.0
-        elif self.deck_phase == LIFTED:
-            if not pinched:
-                self.cards_dropped += self.cards_held
-                self.cards_held = 0
-                self.deck_phase = RESTING
-        elif on_deck and self.cards_on_deck > 0:
-            if surface_a_m != 0.0:
-                self.drive_sign = math.copysign(1.0, surface_a_m)
-            self.drive_m = max(0.0, self.drive_m + surface_a_m)
-            separation_m = self._deck_index_value("separation_distances_m")
-            if self.deck_phase == RESTING and self.drive_m > 0.0:
-                self.deck_phase = SLIDING
-            if self.deck_phase == SLIDING and self.drive_m >= separation_m:
-                self.deck_phase = SINGLE
-                self.separated_at_s = now_s
-            if (
-                self.deck_phase == SINGLE
-                and self.drive_m >= separation_m + deck.drive_out_distance_m
-            ):
-                self.cards_on_deck -= 1
-                self.cards_dropped += 1
-                self.deck_phase = RESTING
-                self.drive_m = 0.0
-            if self.drive_m == 0.0:
-                self.deck_phase = RESTING
-        a.shear_n = (
-            0.0,
-            -self.drive_sign * self._deck_shear_n(a.support_force_n if on_deck else 0),
-        )
-
-    def _deck_shear_n(self, normal_n: float) -> float:
-        deck = self.config.deck
-        assert deck is not None
-        if self.deck_phase == SLIDING:
-            return deck.stack_friction * normal_n * min(1.0, self.drive_m / deck.shear_ramp_m)
-        if self.deck_phase == SINGLE:
-            return deck.single_friction * normal_n
-        return 0.0
-
-    def _deck_index_value(self, name: str) -> float | int:
-        """The current top card's entry of a per-card deck parameter."""
-        deck = self.config.deck
-        if deck is None:
-            return 0
-        values = getattr(deck, name)
-        index = min(deck.n_cards - self.cards_on_deck, deck.n_cards - 1)
-        return values[index]
