@@ -81,3 +81,50 @@ def contact_features(
         peak_depth_mm=float(weights.max()),
         volume_mm3=float(total * mm2_per_px),
     )
+
+
+DEFAULT_LOADED_MARKER_PX = 0.5  # displacement that marks a loaded marker: ~5x tracking noise
+DEFAULT_MIN_LOADED_MARKERS = 4
+
+
+def contact_from_markers(
+    reference_px: np.ndarray,
+    displacement_px: np.ndarray,
+    shape: tuple[int, int],
+    px_per_mm: float,
+    marker_pitch_mm: float,
+    loaded_px: float = DEFAULT_LOADED_MARKER_PX,
+    min_markers: int = DEFAULT_MIN_LOADED_MARKERS,
+) -> ContactFeatures:
+    """A contact seen only in the marker field: a light, sliding touch shades the gel too
+    little to show in the depth map but drags the markers under it.
+
+    The loaded markers (displaced more than `loaded_px`) that lie together (within three
+    pitches of their median) make the contact: a disc of one pitch round each, weighted
+    by displacement for the centroid. Fewer than `min_markers` is no contact.
+    """
+    reference = np.asarray(reference_px, float).reshape(-1, 2)
+    magnitude = np.linalg.norm(np.asarray(displacement_px, float).reshape(-1, 2), axis=1)
+    loaded = np.flatnonzero(np.isfinite(magnitude) & (magnitude > loaded_px))
+    empty = ContactFeatures(False, np.zeros(shape, bool))
+    if loaded.size < min_markers:
+        return empty
+    pitch_px = marker_pitch_mm * px_per_mm
+    centre = np.median(reference[loaded], axis=0)
+    loaded = loaded[np.linalg.norm(reference[loaded] - centre, axis=1) < 3 * pitch_px]
+    if loaded.size < min_markers:
+        return empty
+    mask = np.zeros(shape, np.uint8)
+    for col, row in np.round(reference[loaded]).astype(int):
+        cv2.circle(mask, (int(col), int(row)), max(1, round(pitch_px)), 1, -1)
+    features = contact_features(mask.astype(float), px_per_mm, contact_depth_mm=0.5)
+    weights = magnitude[loaded]
+    centroid = tuple(float(v) for v in weights @ reference[loaded] / weights.sum())
+    return ContactFeatures(
+        found=features.found,
+        mask=features.mask,
+        centroid_px=(centroid[0], centroid[1]),
+        area_mm2=features.area_mm2,
+        axes=features.axes,
+        axis_lengths_mm=features.axis_lengths_mm,
+    )

@@ -54,6 +54,7 @@ class Unwarper:
         if not 0 < patch_half_angle_rad < math.pi:
             raise ValueError(f"patch_half_angle_rad must be in (0, pi), got {patch_half_angle_rad}")
         self.calibration = calibration
+        self.px_per_mm = float(px_per_mm)
         self.geometry = RollerGeometry() if geometry is None else geometry
         self.u_max_rad = self.geometry.u_max
         self.v_max_rad = patch_half_angle_rad

@@ -121,3 +121,22 @@ def test_record_writes_a_recording_and_bad_paths_exit_2(capsys, tmp_path):
     assert f"recording written to {recording}" in capsys.readouterr().out
     assert cli.run_main([CARD_PICK, "--record", str(tmp_path / "no" / "dir" / "x.rrd")]) == 2
     assert "--record:" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["camera", "--backend", "mock"], "backend 'mock' has no tactile cameras to calibrate"),
+        (["camera", "--backend", "hardwre"], "backend 'hardwre' is not installed"),
+        (["focus"], "invalid choice: 'focus'"),
+    ],
+)
+def test_calibrate_refuses_bad_input_with_exit_2(capsys, args, message):
+    assert cli.calibrate_main(args) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_calibrate_a_later_stage_first_names_the_stage_it_needs(capsys, tmp_path):
+    assert cli.calibrate_main(["reference", "--backend", "sim", "--dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "no camera calibration" in err and "trrg-calibrate camera --backend sim" in err

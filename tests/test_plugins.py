@@ -159,7 +159,7 @@ def test_backends_share_scene_names_but_not_scene_backend_pairs():
         lambda scenes: scenes.add("card_deck", Scene("card_deck", "deck", {"other": lambda rng: 1}))
     )
     plugins = load_plugins(extra=[extra], environ={})
-    assert set(plugins.scenes["card_deck"].builders) == {"mock", "other"}
+    assert set(plugins.scenes["card_deck"].builders) == {"mock", "sim", "other"}
     assert plugins.scenes["card_deck"].build("other", seed=0) == 1
 
     clash = SimpleNamespace(__name__="clashing_scenes")

@@ -9,7 +9,7 @@ import pytest
 from py_trees.common import Status
 
 from trrg_bt.backend import BackendOptions
-from trrg_bt.drivers.sim import SimBackend, SimSceneConfig, plugin
+from trrg_bt.drivers.sim import SimBackend, SimSceneConfig
 from trrg_bt.drivers.sim import scenes as sim_scenes
 from trrg_bt.drivers.sim.cameras import SimCamera, SimView
 from trrg_bt.drivers.sim.config import CameraTiming
@@ -26,8 +26,10 @@ ALL_SCENES = ("empty", "pen", "card_deck", "sphere", "prism", "planar_ellipse", 
 
 @pytest.fixture
 def sim_plugins():
-    """Every installed plugin plus the simulator's (not an entry point yet)."""
-    return load_plugins(extra=[plugin])
+    """Every installed plugin: the simulator's is one of them."""
+    plugins = load_plugins()
+    assert "sim" in plugins.backends
+    return plugins
 
 
 # --- registration and set-up -------------------------------------------------------------
@@ -37,7 +39,7 @@ def test_plugin_registers_the_backend_and_adds_sim_builders_to_shared_scenes(sim
         assert "sim" in sim_plugins.scenes[name].builders
     for name in ("empty", "pen", "card_deck"):  # the mock's scenes gain a sim set-up
         assert set(sim_plugins.scenes[name].builders) == {"mock", "sim"}
-    assert SimBackend.realtime is False and SimBackend.tactile_sensor is None
+    assert SimBackend.realtime is False and SimBackend.tactile_sensor == "tactile"
 
 
 def test_make_backend_builds_a_started_sim_from_a_scene_and_seed(sim_plugins):

@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from trrg_bt.drivers.sim import plugin
 from trrg_bt.drivers.sim import scenes as sim_scenes
 from trrg_bt.drivers.sim.config import (
     CalibBallConfig,
@@ -37,7 +36,7 @@ def run(scene: str, seed: int, seconds: float = 0.2):
 
 
 def test_the_plugin_registers_every_sim_scene_including_the_new_ones():
-    registered = load_plugins(extra=[plugin]).scenes
+    registered = load_plugins().scenes
     for name in SIM_SCENES:
         assert "sim" in registered[name].builders
     assert set(NEW_SCENES) <= set(SIM_SCENES)

@@ -1,4 +1,4 @@
-"""Command-line entry points: trrg-run, trrg-validate, trrg-nodes, trrg-tree.
+"""Command-line entry points: trrg-run, trrg-validate, trrg-nodes, trrg-tree, trrg-calibrate.
 
 Bad input exits 2 with a message and no traceback; run outcomes map to exit codes
 0 (success), 1 (tree failure) and 3 (fault, timeout or aborted).
@@ -262,4 +262,50 @@ def tree_main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     tree = load_tree(_existing_file(args.tree), load_plugins(), parse_set(args.set))
     print(display.render_dot(tree) if args.dot else display.render_tree(tree))
+    return 0
+
+
+@_guarded
+def calibrate_main(argv: Sequence[str] | None = None) -> int:
+    """trrg-calibrate: run the tactile sensors' calibration procedures, write their files."""
+    from trrg_bt.launch import default_backend
+    from trrg_bt.plugin_manager import load_plugins
+
+    stages = ("camera", "reference", "photometric")
+    parser = _Parser(
+        prog="trrg-calibrate",
+        description="Calibrate the roller sensors: camera (checkerboard views), reference"
+        " (slow roll, nothing in contact), photometric (ball presses: colour-to-gradient"
+        " model and gel stiffness). Each stage reads the files of the ones before it.",
+    )
+    parser.add_argument("stage", choices=[*stages, "all"], help="what to calibrate")
+    parser.add_argument("--backend", help="backend whose sensors to calibrate (default: sim)")
+    parser.add_argument(
+        "--dir", type=Path, help="calibration root (default: $TRRG_BT_CALIBRATION_DIR or cache)"
+    )
+    args = parser.parse_args(argv)
+    plugins = load_plugins()
+    name = args.backend or default_backend(plugins)
+    if name not in plugins.backends:
+        known = ", ".join(plugins.backends.names())
+        raise UsageError(f"backend '{name}' is not installed (installed: {known})")
+    backend_cls = plugins.backends[name]
+    if backend_cls.tactile_sensor != "tactile":
+        raise UsageError(f"backend '{name}' has no tactile cameras to calibrate")
+    from trrg_bt.sensors.calibrate import calibrate, scene_opener
+    from trrg_bt.sensors.calibration import CalibrationMissing
+    from trrg_bt.sensors.procedures import ProcedureError
+
+    probe = scene_opener(name)("empty", 0)
+    try:
+        ids = {f: probe.sensor_id(f) for f in ("A", "B")}
+    finally:
+        probe.close()
+    chosen = stages if args.stage == "all" else (args.stage,)
+    try:
+        dirs = calibrate(scene_opener(name), name, ids, chosen, args.dir)
+    except (CalibrationMissing, ProcedureError) as error:
+        raise UsageError(str(error)) from None
+    for finger, directory in dirs.items():
+        print(f"{finger}: {directory}")
     return 0

@@ -106,6 +106,7 @@ class SceneRegistry(Registry[Any]):
 
     def __init__(self) -> None:
         super().__init__("scene")
+        self._builder_plugins: dict[tuple[str, str], str] = {}  # (scene, backend) -> plugin
 
     def add(self, name: str, item: Any) -> None:  # type: ignore[override]
         from trrg_bt.scene import Scene
@@ -113,14 +114,16 @@ class SceneRegistry(Registry[Any]):
         if not isinstance(item, Scene):
             raise TypeError(f"plugin '{self.current_plugin}' registered {item!r} as a scene")
         existing = self._entries.get(name)
-        if existing is None:
-            super().add(name, item)
-            return
-        clash = sorted(set(existing.item.builders) & set(item.builders))
+        clash = sorted(set(existing.item.builders) & set(item.builders)) if existing else []
         if clash:
             raise DuplicateNameError(
                 f"scene '{name}' for backend '{clash[0]}' is registered by both plugin"
-                f" '{existing.plugin}' and plugin '{self.current_plugin}'"
+                f" '{self._builder_plugins[name, clash[0]]}' and plugin '{self.current_plugin}'"
             )
+        for backend in item.builders:
+            self._builder_plugins[name, backend] = self.current_plugin
+        if existing is None:
+            super().add(name, item)
+            return
         merged = existing.item.with_builders(item.builders)
         self._entries[name] = Entry(name, merged, f"{existing.plugin}, {self.current_plugin}")

@@ -56,3 +56,7 @@ class TactileFrame:
     torsion_n_m: float = 0.0
     shear_transient_n_s: float = 0.0  # magnitude of the shear's high-passed rate of change
     quality: TactileQuality = field(default_factory=TactileQuality)
+    # The images the features came from, for display and recording (not copied): the raw
+    # camera frame and the unwarped one (rows around the roller, +v at the top).
+    raw_image: np.ndarray | None = field(default=None, repr=False, compare=False)
+    unwarped_image: np.ndarray | None = field(default=None, repr=False, compare=False)

@@ -44,11 +44,12 @@ class SimBackend(Backend):
 
     name = "sim"
     doc = (
-        "MuJoCo simulation of the TRRG on a kinematic UR5e: rolling contacts;"
-        " tactile cameras on request (enable_tactile_cameras)."
+        "MuJoCo simulation of the TRRG on a kinematic UR5e: rolling contacts, synthetic"
+        " tactile camera frames read by the perception pipeline."
     )
     realtime = False
-    tactile_sensor = None  # no sensor type reads the cameras (enable_tactile_cameras) yet
+    tactile_sensor = "tactile"  # the perception pipeline, as on the real hand
+    self_calibrating = True  # calibration scenes exist: the sensors calibrate once, cached
     default_scene = "empty"
 
     def __init__(self, options: BackendOptions | None = None):
@@ -95,7 +96,7 @@ class SimBackend(Backend):
     def close(self) -> None:
         self.closed = True
 
-    # --- cameras (added by the tactile colleague's code) -----------------------------
+    # --- cameras (tactile_camera.py attaches them) -------------------------------------
     def attach_camera(self, camera: SimCamera) -> None:
         """Add a tactile camera: it appears in `devices.cameras` and is called at captures."""
         if camera.finger not in FINGERS:
@@ -105,6 +106,30 @@ class SimBackend(Backend):
         self._cameras.append(camera)
         self._devices.cameras[camera.finger] = camera
         self._next_capture[id(camera)] = camera.next_capture_index(self.clock.now_s() - 1e-12)
+
+    def use_tactile_cameras(self) -> None:
+        """Turn the tactile cameras on (once) for a sensor that reads them."""
+        if not self._devices.cameras:
+            self.enable_tactile_cameras()
+
+    def sensor_id(self, finger: str) -> str:
+        """A fingerprint of the simulated sensor's optics, print and lights: calibration
+        made before they changed does not apply."""
+        from .tactile_camera import sensor_fingerprint
+
+        return sensor_fingerprint()
+
+    def load_cell(self, finger: str, sequence: int) -> tuple[float, tuple[float, float]]:
+        """The calibration rig's reference load cell at frame `sequence` of `finger`'s
+        camera: the normal force on the roller and the tangential one (along u, along v),
+        N. For calibration procedures only (a real rig has an F/T sensor there)."""
+        camera = self._devices.cameras.get(finger)
+        if camera is None:
+            raise ValueError(f"finger {finger} has no tactile camera")
+        for capture in reversed(camera.truth):
+            if capture.sequence == sequence:
+                return capture.normal_force_n, capture.tangential_force_n
+        raise ValueError(f"frame {sequence} of camera {finger} is no longer recorded")
 
     def enable_tactile_cameras(self, **options) -> None:
         """Attach both fingers' simulated tactile cameras (tactile_camera.py; off by

@@ -1,8 +1,4 @@
-"""Registers the simulator backend and its scenes' sim set-ups.
-
-Not yet an entry point (the mock stays the default backend until card picking works on
-the sim); `load_plugins(extra=[trrg_bt.drivers.sim.plugin])` adds it to a run.
-"""
+"""Registers the simulator backend (the default one) and its scenes' sim set-ups."""
 
 from __future__ import annotations
 

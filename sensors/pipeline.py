@@ -1,0 +1,208 @@
+"""The paper's tactile signal processing, raw camera frame in, `TactileFrame` out.
+
+Per frame (Materials and Methods: Encoding, Surface Projection, 3D Reconstruction, Marker
+Tracking): unwarp the raw image onto the roller surface; find the no-contact reference
+from the encoder band; photometric stereo on the difference -> depth -> contact features;
+markers detected and tracked against the reference's -> shear and torsion; the shear's
+transient. The same code runs on the simulator's synthetic frames and the real camera's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from trrg_bt.roller_geometry import RollerGeometry
+from trrg_bt.tactile import TactileFrame, TactileQuality
+
+from . import markers
+from .calibration import SensorCalibration
+from .contact import ContactFeatures, contact_features, contact_from_markers
+from .roller_print import MARKER_PITCH_MM, encoder_columns, gel_region
+from .shear import shear_features
+from .transient import ShearTransientDetector
+from .unwarp import Unwarper
+
+MIN_MARKER_FRACTION = 0.5  # of the reference's markers matched, else too_few_markers
+SHEAR_CORE_RADIUS_MM = 3.0  # shear is the mean displacement this close to the contact centre
+TRACK_THRESHOLD_MM = 0.6  # the tracker's T: displacements up to ~half a marker pitch
+STAGES = ("unwarp", "reference", "depth", "markers", "track", "contact", "features")
+
+
+@dataclass
+class StageTimes:
+    """Seconds spent per stage on the last frame (for benchmarks and the recorder)."""
+
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class FrameImages:
+    """The intermediate images of the last frame, for display and recording."""
+
+    unwarped: np.ndarray
+    background: np.ndarray
+    depth_mm: np.ndarray
+    contact_mask: np.ndarray
+
+
+class TactilePipeline:
+    """Processes one roller's frames in capture order; keeps the little state the paper's
+    scheme needs (the last reference index, the transient filter)."""
+
+    def __init__(
+        self,
+        calibration: SensorCalibration,
+        geometry: RollerGeometry | None = None,
+        tracker_samples: int = 200,
+        seed: int = 0,
+    ):
+        self.calibration = calibration
+        self.geometry = geometry or RollerGeometry()
+        self.unwarper = Unwarper(calibration.camera, self.geometry, calibration.px_per_mm)
+        self.px_per_mm = calibration.px_per_mm
+        self.tracker_samples = tracker_samples
+        self.seed = seed
+        self.detector = ShearTransientDetector()
+        self.times = StageTimes()
+        self.images: FrameImages | None = None
+        self._previous_index: int | None = None
+        self._reference_markers: dict[int, np.ndarray] = {}
+        self.encoder_columns = encoder_columns(self.px_per_mm)
+        self.region = gel_region(self.unwarper.visible_mask, self.px_per_mm)
+
+    def process(self, image: np.ndarray, capture_time_s: float, sequence: int, finger: str):
+        """One raw frame (H x W x 3 uint8 RGB, the calibrated size) to a TactileFrame.
+
+        Raises:
+            ValueError: an image of the wrong size or dtype.
+        """
+        clock = _StageClock()
+        unwarped = self.unwarper(image)
+        clock.lap(self.times, "unwarp")
+        table = self.calibration.reference
+        match = table.lookup(unwarped, self._previous_index)
+        low_confidence = not match.reliable
+        self._previous_index = None if low_confidence else match.index
+        background = table.background(match)
+        clock.lap(self.times, "reference")
+        measured = np.where(self.region[..., None], unwarped, background)
+        depth_mm = self.calibration.photometric.depth(measured, background)
+        clock.lap(self.times, "depth")
+        current = markers.detect(unwarped, mask=self.region)
+        reference = self._markers_of(match.index) + np.array([0.0, match.row_offset_px])
+        clock.lap(self.times, "markers")
+        track = markers.track(
+            reference,
+            current,
+            threshold_px=TRACK_THRESHOLD_MM * self.px_per_mm,
+            samples=self.tracker_samples,
+            seed=self.seed + sequence,
+        )
+        clock.lap(self.times, "track")
+        contact = contact_features(depth_mm, self.px_per_mm)
+        if not contact.found:  # a light, sliding touch may show only in the markers
+            contact = contact_from_markers(
+                reference, track.displacement_px, depth_mm.shape, self.px_per_mm, MARKER_PITCH_MM
+            )
+        clock.lap(self.times, "contact")
+        frame = self._frame(
+            finger, capture_time_s, sequence, match, contact, depth_mm, reference, track
+        )
+        frame = dataclasses.replace(
+            frame,
+            raw_image=image,
+            unwarped_image=unwarped,
+            quality=TactileQuality(
+                low_encoder_confidence=low_confidence,
+                too_few_markers=_matched_fraction(track.match) < MIN_MARKER_FRACTION,
+            ),
+        )
+        clock.lap(self.times, "features")
+        self.images = FrameImages(unwarped, background, depth_mm, contact.mask)
+        return frame
+
+    # --- parts --------------------------------------------------------------------------
+    def _frame(
+        self,
+        finger,
+        capture_time_s,
+        sequence,
+        match,
+        contact: ContactFeatures,
+        depth_mm,
+        reference,
+        track,
+    ) -> TactileFrame:
+        stiffness = self.calibration.stiffness
+        shear = shear_features(
+            reference,
+            track.displacement_px,
+            self.px_per_mm,
+            contact.mask if contact.found else None,
+            contact.centroid_px if contact.found else None,
+            core_radius_mm=SHEAR_CORE_RADIUS_MM,
+        )
+        shear_n = stiffness.shear_n(shear.shear_mm) if contact.found else (0.0, 0.0)
+        if contact.found:
+            transient = self.detector.update(capture_time_s, shear_n)
+        else:
+            self.detector.reset()
+            transient = 0.0
+        centroid_uv = (
+            self.unwarper.pixel_to_uv(*contact.centroid_px) if contact.found else (0.0, 0.0)
+        )
+        return TactileFrame(
+            finger=finger,
+            capture_time_s=capture_time_s,
+            sequence=sequence,
+            reference_index=int(match.index),
+            reference_confidence=float(match.confidence),
+            contact=contact.found,
+            contact_centroid_px=contact.centroid_px,
+            contact_centroid_uv=(float(centroid_uv[0]), float(centroid_uv[1])),
+            contact_centroid_mm=_pair(self.unwarper.uv_to_mm(*centroid_uv))
+            if contact.found
+            else (0.0, 0.0),
+            contact_area_mm2=contact.area_mm2,
+            contact_axes=contact.axes * np.array([1.0, -1.0]),  # (x, y) mm components
+            contact_axis_lengths_mm=contact.axis_lengths_mm,
+            depth_mm=depth_mm,
+            normal_force_n=stiffness.normal_force_n(contact.peak_depth_mm)
+            if contact.found
+            else 0.0,
+            marker_positions_px=reference,
+            marker_displacements_px=track.displacement_px,
+            shear_mm=shear.shear_mm if contact.found else (0.0, 0.0),
+            shear_n=shear_n,
+            torsion_n_m=stiffness.torsion_n_m(shear.moment_mm2) if contact.found else 0.0,
+            shear_transient_n_s=transient,
+        )
+
+    def _markers_of(self, index: int) -> np.ndarray:
+        """The reference image's markers (detected once per reference)."""
+        if index not in self._reference_markers:
+            image = self.calibration.reference.images[index]
+            self._reference_markers[index] = markers.detect(image, mask=self.region)
+        return self._reference_markers[index]
+
+
+def _pair(values) -> tuple[float, float]:
+    return (float(values[0]), float(values[1]))
+
+
+def _matched_fraction(match: np.ndarray) -> float:
+    return float(np.mean(np.asarray(match) >= 0)) if len(match) else 0.0
+
+
+class _StageClock:
+    def __init__(self) -> None:
+        self._last = time.perf_counter()
+
+    def lap(self, times: StageTimes, stage: str) -> None:
+        now = time.perf_counter()
+        times.seconds[stage] = now - self._last
+        self._last = now

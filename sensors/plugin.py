@@ -1,0 +1,12 @@
+"""Registers the `tactile` sensor: the perception pipeline behind a backend's cameras."""
+
+from __future__ import annotations
+
+from trrg_bt.hookspecs import hookimpl
+
+
+@hookimpl
+def trrg_register_sensors(sensors):
+    from .tactile_sensor import TactileSensor
+
+    sensors.add("tactile", TactileSensor)

@@ -1,0 +1,57 @@
+"""The `tactile` sensor: a roller camera's frames through the perception pipeline onto the
+blackboard, at camera rate, latest frame only, whatever the tick rate."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from trrg_bt.backend import Backend
+from trrg_bt.errors import UsageError
+from trrg_bt.hal import FINGERS
+from trrg_bt.sensing import Sensor
+from trrg_bt.tactile import TactileFrame, tactile_key
+
+from .calibrate import load_for
+from .calibration import CalibrationMissing
+from .pipeline import TactilePipeline
+
+STALE_AFTER_S = 0.1  # three frame periods at 30 Hz without a new frame
+
+
+class TactileSensor(Sensor):
+    """Publishes `finger`'s TactileFrame at `/tactile/<finger>` for every new camera frame;
+    if frames stop coming, the last one is published again once, flagged stale."""
+
+    def __init__(self, backend: Backend, finger: str):
+        if finger not in FINGERS:
+            raise ValueError(f"no finger '{finger}': the fingers are A and B")
+        try:
+            calibration = load_for(backend, finger)
+        except CalibrationMissing as error:
+            raise UsageError(f"tactile sensor {finger}: {error}") from None
+        self.backend = backend
+        self.finger = finger
+        self.key = tactile_key(finger)
+        self.pipeline = TactilePipeline(calibration, seed=backend.options.seed)
+        backend.use_tactile_cameras()
+        self._last_sequence = -1
+        self._last_frame: TactileFrame | None = None
+        self._stale_sent = False
+
+    def poll(self, now_s: float) -> TactileFrame | None:
+        camera = self.backend.devices.cameras.get(self.finger)
+        frame = camera.latest() if camera is not None else None
+        if frame is not None and frame.sequence > self._last_sequence:
+            self._last_sequence = frame.sequence
+            self._stale_sent = False
+            self._last_frame = self.pipeline.process(
+                frame.image, frame.capture_time_s, frame.sequence, self.finger
+            )
+            return self._last_frame
+        last = self._last_frame
+        overdue = last is not None and now_s - last.capture_time_s > STALE_AFTER_S
+        if overdue and not self._stale_sent:
+            self._stale_sent = True
+            quality = dataclasses.replace(last.quality, stale=True)
+            return dataclasses.replace(last, quality=quality)
+        return None
