@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 import textwrap
@@ -21,9 +22,10 @@ from trrg_bt.errors import DriverFault
 from trrg_bt.node import Action
 from trrg_bt.params import param
 from trrg_bt.recorder import RerunRecorder, scalar_fields
+from trrg_bt.roller_geometry import RollerGeometry
 from trrg_bt.runner import RunResult, run_tree
 from trrg_bt.sensing import Sensor
-from trrg_bt.tactile import TactileFrame
+from trrg_bt.tactile import TactileFrame, TactileQuality
 
 
 @dataclass(frozen=True)
@@ -196,6 +198,8 @@ def test_the_file_holds_the_tree_hand_arm_and_chosen_keys(recording):
         "/blackboard/tactile/A/shear_n/x",
         "/blackboard/tactile/A/shear_n/y",
         "/blackboard/tactile/A/shear_transient_n_s",
+        "/blackboard/tactile/A/torsion_n_m",
+        "/blackboard/tactile/A/quality/stale",
         "/blackboard/grasp/force_n",
         "/blackboard/grasp/target_mm/0",
         "/blackboard/grasp/target_mm/1",
@@ -224,6 +228,7 @@ def test_the_file_holds_the_tree_hand_arm_and_chosen_keys(recording):
     assert expected <= entities, sorted(expected - entities)
     assert "/hand/A/command/roller_angle_rad" not in entities
     assert not any(entity.startswith("/blackboard/never") for entity in entities)
+    assert not any(entity.startswith("/tactile/") for entity in entities)  # no images here
 
 
 def test_node_statuses_are_scalars_on_both_timelines(recording):
@@ -325,6 +330,10 @@ def test_scalar_fields_of_blackboard_values():
     assert scalar_fields(tuple(range(100))) is None  # too long to plot as lines
     assert scalar_fields(("a", 1)) is None
     assert scalar_fields(None) is None
+    frame = TactileFrame("A", 0.0, 3, torsion_n_m=0.01, quality=TactileQuality(stale=True))
+    fields = dict(scalar_fields(frame))
+    assert fields[("torsion_n_m",)] == 0.01
+    assert fields[("quality", "stale")] == 1.0 and fields[("quality", "too_few_markers")] == 0.0
 
 
 # --- rerun stays out of runs that do not record ------------------------------------------
@@ -357,3 +366,168 @@ def test_core_modules_do_not_import_rerun():
         [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
     )
     assert done.returncode == 0, done.stdout + done.stderr
+
+
+# --- tactile images ------------------------------------------------------------------------
+
+UNWARPED_SHAPE = (24, 48)  # rows, cols: the unwarped patch and the depth map
+MARKERS_PX = np.array([[6.0, 6.0], [18.0, 6.0], [30.0, 12.0], [42.0, 18.0]])
+DISPLACEMENTS_PX = np.array([[0.5, 0.0], [0.0, -0.5], [1.0, 1.0], [-0.25, 0.5]])
+
+
+def camera_frame(sequence: int, touching: bool) -> TactileFrame:
+    """A small frame of finger B with images; touching adds a contact and tracked markers."""
+    rows, cols = UNWARPED_SHAPE
+    rng = np.random.default_rng(sequence)
+    depth = np.zeros(UNWARPED_SHAPE)
+    if touching:
+        depth[8:16, 20:32] = 0.25 + 0.001 * sequence  # mm
+    return TactileFrame(
+        "B",
+        capture_time_s=0.005 + 0.01 * sequence,  # half a tick before it is published
+        sequence=sequence,
+        contact=touching,
+        contact_centroid_px=(26.0, 12.0),
+        contact_axes=np.array([[0.6, 0.8], [0.8, -0.6]]),  # (x, y) surface components
+        contact_axis_lengths_mm=(4.0, 2.0),
+        depth_mm=depth,
+        normal_force_n=1.5 if touching else 0.0,
+        marker_positions_px=MARKERS_PX if touching else None,
+        marker_displacements_px=DISPLACEMENTS_PX if touching else None,
+        torsion_n_m=0.002 * sequence,
+        raw_image=rng.integers(0, 255, (30, 40, 3), dtype=np.uint8),
+        unwarped_image=rng.integers(0, 255, (rows, cols, 3), dtype=np.uint8),
+    )
+
+
+class CameraTactile(Sensor):
+    """Finger B's camera: frames 0 (touching), the same frame again flagged stale, 1
+    (touching), 2 (not touching), then nothing new."""
+
+    key = "/tactile/B"
+
+    def __init__(self) -> None:
+        self.polls = 0
+        self.first = camera_frame(0, touching=True)
+
+    def poll(self, now_s: float) -> TactileFrame | None:
+        self.polls += 1
+        if self.polls == 1:
+            return self.first
+        if self.polls == 3:
+            return dataclasses.replace(self.first, quality=TactileQuality(stale=True))
+        if self.polls in (4, 5):
+            return camera_frame(self.polls - 3, touching=self.polls == 4)
+        return None
+
+
+@pytest.fixture(scope="module")
+def camera_recording(tmp_path_factory) -> Path:
+    """The grasp tree with finger B's camera; no keys asked for: /tactile/B by default."""
+    path = tmp_path_factory.mktemp("rec") / "camera.rrd"
+    recorder = RerunRecorder(path)
+    sensors = [CameraTactile()]
+    run_tree(grasp_tree(), MockBackend(BackendOptions()), sensors=sensors, observers=[recorder])
+    return path
+
+
+def rows_of(batches: list[pa.RecordBatch], name: str) -> list[tuple]:
+    """(tick, sim time in s, value) of the rows of an entity that have component `name`."""
+    rows = []
+    for batch in batches:
+        if name not in batch.schema.names:
+            continue
+        times = batch.column("sim_time").cast(pa.int64()).to_pylist()
+        ticks, values = batch.column("tick").to_pylist(), batch.column(name).to_pylist()
+        for tick, time_ns, value in zip(ticks, times, values, strict=True):
+            if value is not None:
+                rows.append((tick, time_ns / 1e9, value))
+    return sorted(rows, key=lambda row: row[0])
+
+
+def test_tactile_images_pass_rerun_verify(camera_recording):
+    done = subprocess.run(
+        [*rerun_cli(), "rrd", "verify", str(camera_recording)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "verified without error" in done.stderr + done.stdout
+
+
+def test_tactile_entities_are_recorded_by_default(camera_recording):
+    entities = set(entity_data(camera_recording))
+    expected = {
+        "/tactile/B/raw",
+        "/tactile/B/unwarped",
+        "/tactile/B/depth",
+        "/tactile/B/unwarped/markers",
+        "/tactile/B/unwarped/contact",
+        "/blackboard/tactile/B/contact",
+        "/blackboard/tactile/B/normal_force_n",
+        "/blackboard/tactile/B/shear_n/x",
+        "/blackboard/tactile/B/shear_n/y",
+        "/blackboard/tactile/B/shear_transient_n_s",
+        "/blackboard/tactile/B/torsion_n_m",
+        "/blackboard/tactile/B/quality/stale",
+        "/blackboard/tactile/B/quality/low_encoder_confidence",
+        "/blackboard/tactile/B/quality/too_few_markers",
+    }
+    assert expected <= entities, sorted(expected - entities)
+    assert not any(entity.startswith("/tactile/A") for entity in entities)
+
+
+def test_each_camera_frame_is_logged_once_at_its_capture_time(camera_recording):
+    data = entity_data(camera_recording)
+    for entity in ("/tactile/B/raw", "/tactile/B/unwarped"):
+        rows = rows_of(data[entity], "EncodedImage:blob")
+        # frames 0, 1 and 2 at ticks 1, 4 and 5; the stale copy of frame 0 (tick 3) is not
+        assert [tick for tick, _, _ in rows] == [1, 4, 5]
+        assert [time_s for _, time_s, _ in rows] == pytest.approx([0.005, 0.015, 0.025])
+        assert bytes(rows[0][2][0][:2]) == b"\xff\xd8"  # a JPEG
+        media = rows_of(data[entity], "EncodedImage:media_type")
+        assert {value[0] for _, _, value in media} == {"image/jpeg"}
+    depth = rows_of(data["/tactile/B/depth"], "DepthImage:buffer")
+    assert [tick for tick, _, _ in depth] == [1, 4, 5]
+    micrometres = np.frombuffer(bytes(depth[1][2][0]), dtype=np.uint16).reshape(UNWARPED_SHAPE)
+    assert micrometres.max() == 251 and micrometres[0, 0] == 0
+    meter = rows_of(data["/tactile/B/depth"], "DepthImage:meter")
+    assert meter[0][2] == [1_000_000]
+
+
+def test_tactile_scalars_follow_capture_time_and_stale_frames_add_a_row(camera_recording):
+    data = entity_data(camera_recording)
+    stale = rows_of(data["/blackboard/tactile/B/quality/stale"], "Scalars:scalars")
+    assert [(tick, value) for tick, _, value in stale] == [(1, [0]), (3, [1]), (4, [0]), (5, [0])]
+    # new frames at their capture time, the frame published again at the tick it came
+    assert [time_s for _, time_s, _ in stale] == pytest.approx([0.005, 0.02, 0.015, 0.025])
+    torsion = rows_of(data["/blackboard/tactile/B/torsion_n_m"], "Scalars:scalars")
+    assert [value[0] for _, _, value in torsion] == pytest.approx([0.0, 0.0, 0.002, 0.004])
+
+
+def test_markers_and_contact_are_drawn_on_the_unwarped_image_and_cleared(camera_recording):
+    data = entity_data(camera_recording)
+    markers = data["/tactile/B/unwarped/markers"]
+    vectors = rows_of(markers, "Arrows2D:vectors")
+    assert [tick for tick, _, _ in vectors] == [1, 4]
+    assert np.array(vectors[0][2]) == pytest.approx(DISPLACEMENTS_PX * 5)  # magnified x5
+    assert np.array(rows_of(markers, "Arrows2D:origins")[0][2]) == pytest.approx(MARKERS_PX)
+    assert [tick for tick, _, _ in rows_of(markers, "Clear:is_recursive")] == [5]
+
+    contact = data["/tactile/B/unwarped/contact"]
+    assert rows_of(contact, "Points2D:positions")[0][2] == [pytest.approx([26.0, 12.0])]
+    px_per_mm = UNWARPED_SHAPE[1] / (2 * RollerGeometry().u_max * 100.0)
+    semi_axes_px = np.array([[2.0], [1.0]]) * px_per_mm
+    # +y (around the roller) is up the image: the row component changes sign
+    axes = np.array(rows_of(contact, "Arrows2D:vectors")[0][2])
+    assert axes == pytest.approx(np.array([[0.6, -0.8], [0.8, 0.6]]) * semi_axes_px, rel=1e-5)
+    assert rows_of(contact, "Arrows2D:labels")[0][2] == ["major", "minor"]
+    assert [tick for tick, _, _ in rows_of(contact, "Clear:is_recursive")] == [5]
+
+
+def test_tactile_keys_are_added_once_and_can_be_left_out(tmp_path):
+    path = tmp_path / "keys.rrd"
+    chosen = RerunRecorder(path, blackboard_keys=["/grasp/force_n", "/tactile/A"])
+    assert chosen.blackboard_keys == ("/grasp/force_n", "/tactile/A", "/tactile/B")
+    assert RerunRecorder(path, tactile=False).blackboard_keys == ()

@@ -1,9 +1,18 @@
-"""Records a run to a Rerun file (.rrd): node statuses, the hand, the arm, blackboard keys.
+"""Records a run to a Rerun file (.rrd): node statuses, the hand, the arm, blackboard keys,
+and the tactile sensors' images.
 
 Rerun is imported only when a recorder is made, so runs without `--record` never load it.
 A tick only appends a row to plain lists (one row for the entities written together, such
 as all node statuses); every `flush_every_ticks` ticks and at the end the rows go to Rerun
 as columns, one `send_columns` per entity, and Rerun batches the writing itself.
+
+The images of a TactileFrame are too big to buffer: they are logged as they arrive, once
+per camera frame. Camera images are stored as JPEG at `JPEG_QUALITY` (a simulated 640 x 480
+frame shrinks from 900 KiB to about 40 KiB and its markers and encoder bars stay sharp to
+the eye; the features were computed from the exact pixels, which a recording does not
+need). Depth maps are stored as 16-bit micrometres, exact to 1 um from 0 to 65 mm (depth
+is positive into the gel: the rare values below 0 show as 0); pixel noise in float maps
+defeats the file's compression, in whole micrometres it costs a few bits.
 """
 
 from __future__ import annotations
@@ -23,8 +32,9 @@ from py_trees.common import Status
 
 from trrg_bt.display import format_summary, render_tree
 from trrg_bt.hal import FINGERS
+from trrg_bt.roller_geometry import RollerGeometry
 from trrg_bt.runner import ARM_STATE_KEY, HAND_COMMAND_KEY, HAND_STATE_KEY, Run, RunResult
-from trrg_bt.tactile import TactileFrame
+from trrg_bt.tactile import TactileFrame, tactile_key
 
 APPLICATION_ID = "trrg_bt"
 STATUS_VALUES = {Status.INVALID: 0.0, Status.RUNNING: 1.0, Status.SUCCESS: 2.0, Status.FAILURE: 3.0}
@@ -36,6 +46,14 @@ HAND_COMMAND = tuple(f"hand/{finger}/command/{name}" for finger in FINGERS for n
 ARM = tuple(f"arm/tcp/{axis}" for axis in ("x_m", "y_m", "z_m", "rx_rad", "ry_rad", "rz_rad"))
 ARM += ("arm/moving", "arm/protective_stop")
 MAX_VECTOR_LENGTH = 16  # longer sequences on the blackboard are not plotted
+TACTILE_KEYS = tuple(tactile_key(finger) for finger in FINGERS)
+JPEG_QUALITY = 85  # raw and unwarped tactile images
+MARKER_MAGNIFICATION = 5.0  # marker displacement arrows are drawn this many times longer
+DEPTH_UNITS_PER_M = 1_000_000  # depth maps are stored in micrometres (uint16)
+# The unwarped image spans the roller's whole length: its width in pixels over this arc
+# length (mm) is its scale, which turns the contact's axis lengths into pixels.
+_ROLLER = RollerGeometry()
+ROLLER_ARC_LENGTH_MM = 2.0 * _ROLLER.u_max * _ROLLER.r0_m * 1000.0
 
 
 class RerunRecorder:
@@ -47,6 +65,17 @@ class RerunRecorder:
     `hand/<finger>/<joint field>`, `hand/<finger>/command/<field>`, `arm/tcp/<axis>`,
     `arm/moving`, `arm/protective_stop`, `blackboard/<key>[/<field>]` for each of
     `blackboard_keys`, and `run/result`.
+
+    The tactile keys `/tactile/A` and `/tactile/B` are recorded too unless `tactile` is
+    False (in a run without tactile sensors they are never written, so they cost two
+    lookups a tick). A key holding TactileFrames gives `blackboard/<key>/<feature>`
+    scalars (see `scalar_fields`) and, once per camera frame (a new `sequence`), at the
+    frame's capture time: `<key>/raw` and `<key>/unwarped` images, `<key>/depth` (depth
+    image), `<key>/unwarped/markers` (arrows from each marker's reference position, its
+    displacement times `MARKER_MAGNIFICATION`) and `<key>/unwarped/contact` (the centroid
+    and arrows along the principal axes, as long as the contact's semi-axes), each
+    cleared when a frame no longer has it. A frame published again with the same
+    sequence (a sensor flagging it stale) adds only scalars, at the tick it came.
     """
 
     def __init__(
@@ -54,6 +83,7 @@ class RerunRecorder:
         path: str | Path,
         blackboard_keys: tuple[str, ...] | list[str] = (),
         flush_every_ticks: int = 1000,
+        tactile: bool = True,
     ):
         """Checks the path and keys now, so that a bad `--record` fails before the run:
         ValueError for a path that cannot be written or a relative key, ImportError
@@ -75,7 +105,8 @@ class RerunRecorder:
             message = f"recording needs the rerun-sdk package ({error}); pip install rerun-sdk"
             raise ImportError(message) from error
         self._rr, self._stream = rr, None
-        self.blackboard_keys = tuple(blackboard_keys)
+        extra = TACTILE_KEYS if tactile else ()
+        self.blackboard_keys = tuple(dict.fromkeys((*blackboard_keys, *extra)))
         self.flush_every_ticks = flush_every_ticks
         # since the last flush: entities written together -> [(tick, sim time, values)], and
         # text entity -> [(tick, sim time, text, level)]
@@ -86,6 +117,8 @@ class RerunRecorder:
         self._device_versions: dict[str, int] = {}
         self._key_versions: dict[str, int] = {}
         self._last_text: dict[str, str] = {}  # blackboard key -> the text last logged for it
+        self._frame_sequences: dict[str, int] = {}  # key -> TactileFrame sequence logged
+        self._overlays: set[str] = set()  # tactile overlay entities showing something
 
     def on_start(self, run: Run) -> None:
         self._open()
@@ -113,7 +146,10 @@ class RerunRecorder:
             self._append(ARM, (*pose.position_m, *pose.rotation_rad, *flags))
         for key in self.blackboard_keys:
             if (value := self._changed(board, key, self._key_versions)) is not None:
-                self._record_value(key, value)
+                if isinstance(value, TactileFrame):
+                    self._record_tactile(key, value, run.tick)
+                else:
+                    self._record_value(key, value)
         if run.tick % self.flush_every_ticks == 0:
             self._flush()
 
@@ -159,6 +195,45 @@ class RerunRecorder:
         if self._last_text.get(key) != text:  # strings when they change, the warning once
             self._last_text[key] = text
             self._text(_entity("blackboard", *parts), text, level)
+
+    def _record_tactile(self, key: str, frame: TactileFrame, tick: int) -> None:
+        """A TactileFrame's scalars; for a new camera frame, at its capture time and with
+        its images and overlays."""
+        parts = [part for part in key.split("/") if part]
+        fields = scalar_fields(frame)
+        entities = tuple(_entity("blackboard", *parts, *suffix) for suffix, _ in fields)
+        values = [number for _, number in fields]
+        if self._frame_sequences.get(key) == frame.sequence:  # the same frame again
+            self._append(entities, values)
+            return
+        self._frame_sequences[key] = frame.sequence
+        self._scalars[entities].append((tick, frame.capture_time_s, values))
+        has_pictures = frame.raw_image is not None or frame.unwarped_image is not None
+        has_pictures = has_pictures or frame.depth_mm is not None
+        if has_pictures or frame.marker_positions_px is not None or self._overlays:
+            self._log_tactile_pictures(_entity(*parts), frame, tick)
+
+    def _log_tactile_pictures(self, root: str, frame: TactileFrame, tick: int) -> None:
+        rr, stream = self._rr, self._stream
+        stream.set_time("tick", sequence=tick)
+        stream.set_time("sim_time", duration=frame.capture_time_s)
+        if frame.raw_image is not None:
+            stream.log(f"{root}/raw", _image(rr, frame.raw_image))
+        if frame.unwarped_image is not None:
+            stream.log(f"{root}/unwarped", _image(rr, frame.unwarped_image))
+        if frame.depth_mm is not None:
+            stream.log(f"{root}/depth", _depth_image(rr, frame.depth_mm))
+        self._overlay(f"{root}/unwarped/markers", *_marker_arrows(rr, frame))
+        self._overlay(f"{root}/unwarped/contact", *_contact_marks(rr, frame))
+
+    def _overlay(self, entity: str, *archetypes: Any) -> None:
+        """Log the overlay; with nothing to show, clear what the last frame showed."""
+        if archetypes:
+            self._stream.log(entity, *archetypes)
+            self._overlays.add(entity)
+        elif entity in self._overlays:
+            self._stream.log(entity, self._rr.Clear(recursive=False))
+            self._overlays.discard(entity)
 
     @staticmethod
     def _changed(board: Any, key: str, versions: dict[str, int]) -> Any:
@@ -213,6 +288,50 @@ def _finger_values(fingers: dict[str, Any], fields: tuple[str, ...]) -> list[flo
     ]
 
 
+def _image(rr: Any, pixels: np.ndarray) -> Any:
+    """A camera image, JPEG-compressed if it is 8-bit grey or RGB (else as it is)."""
+    image = rr.Image(pixels)
+    if pixels.dtype == np.uint8 and (pixels.ndim == 2 or pixels.shape[-1] == 3):
+        return image.compress(jpeg_quality=JPEG_QUALITY)
+    return image
+
+
+def _depth_image(rr: Any, depth_mm: np.ndarray) -> Any:
+    """A depth map (mm) as 16-bit micrometres: exact to 1 um, 0 to 65.5 mm."""
+    micrometres = np.nan_to_num(np.asarray(depth_mm, dtype=np.float64) * 1000.0)
+    micrometres = np.clip(np.rint(micrometres), 0, np.iinfo(np.uint16).max).astype(np.uint16)
+    return rr.DepthImage(micrometres, meter=DEPTH_UNITS_PER_M)
+
+
+def _marker_arrows(rr: Any, frame: TactileFrame) -> tuple:
+    """Each tracked marker as an arrow from its reference position (nothing if untracked)."""
+    positions, displacements = frame.marker_positions_px, frame.marker_displacements_px
+    if positions is None or displacements is None or len(positions) == 0:
+        return ()
+    positions = np.asarray(positions, dtype=np.float32).reshape(-1, 2)
+    vectors = np.asarray(displacements, dtype=np.float32).reshape(-1, 2) * MARKER_MAGNIFICATION
+    finite = np.isfinite(positions).all(axis=1) & np.isfinite(vectors).all(axis=1)
+    return (rr.Arrows2D(origins=positions[finite], vectors=vectors[finite]),)
+
+
+def _contact_marks(rr: Any, frame: TactileFrame) -> tuple:
+    """The contact centroid and its principal axes, in unwarped pixels (nothing without a
+    contact, or without an image to take the scale from)."""
+    shaped = frame.unwarped_image if frame.unwarped_image is not None else frame.depth_mm
+    if not frame.contact or shaped is None:
+        return ()
+    px_per_mm = shaped.shape[1] / ROLLER_ARC_LENGTH_MM
+    centroid = np.asarray(frame.contact_centroid_px, dtype=np.float32)
+    # axes: rows of (x, y) surface components; y runs around the roller, up the image
+    axes = np.asarray(frame.contact_axes, dtype=np.float32)[:2] * np.float32([1.0, -1.0])
+    semi_axes_px = np.asarray(frame.contact_axis_lengths_mm, dtype=np.float32) / 2 * px_per_mm
+    vectors = axes * semi_axes_px[:, None]
+    return (
+        rr.Points2D([centroid], labels=["contact"]),
+        rr.Arrows2D(origins=[centroid, centroid], vectors=vectors, labels=["major", "minor"]),
+    )
+
+
 @functools.cache
 def _entity(*parts: str) -> str:
     """An escaped entity path, so that node names with spaces or dots stay one part."""
@@ -225,16 +344,22 @@ def scalar_fields(value: Any) -> list[tuple[tuple[str, ...], float]] | None:
     """A blackboard value as named scalars, or None if it is nothing to plot.
 
     Numbers and bools give one scalar; short sequences of numbers one per element
-    (suffix `0`, `1`, ...); a TactileFrame gives contact, normal force, shear and its
-    transient; another dataclass its fields that are numbers or short sequences of them.
+    (suffix `0`, `1`, ...); a TactileFrame gives contact, normal force, shear, its
+    transient, torsion and the quality flags (0 or 1); another dataclass its fields that
+    are numbers or short sequences of them.
     """
     if isinstance(value, TactileFrame):
+        quality = value.quality
         return [
             (("contact",), float(value.contact)),
             (("normal_force_n",), float(value.normal_force_n)),
             (("shear_n", "x"), float(value.shear_n[0])),
             (("shear_n", "y"), float(value.shear_n[1])),
             (("shear_transient_n_s",), float(value.shear_transient_n_s)),
+            (("torsion_n_m",), float(value.torsion_n_m)),
+            (("quality", "stale"), float(quality.stale)),
+            (("quality", "low_encoder_confidence"), float(quality.low_encoder_confidence)),
+            (("quality", "too_few_markers"), float(quality.too_few_markers)),
         ]
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         fields = []
