@@ -6,6 +6,9 @@ in shear tells one card from several in the grasp (paper, card picking demo).
 
 from __future__ import annotations
 
+import math
+import statistics
+from collections import deque
 from dataclasses import dataclass
 
 from py_trees.common import Status
@@ -15,6 +18,9 @@ from trrg_bt.params import param
 from trrg_bt.tactile import TactileFrame
 
 from .base import SINGLE_FINGER_CHOICES, TACTILE, TimedAction
+
+MIN_LEVEL_FRAMES = 3  # frames that set the level a step is measured against
+MIN_LEVEL_N = 0.3  # below this the level is noise: a step from nothing is measured from it
 
 
 class ContactDetected(Condition):
@@ -59,15 +65,34 @@ class ContactDetected(Condition):
 
 
 class WatchShearTransient(TimedAction):
-    """RUNNING until a new TactileFrame in contact shows a shear transient >= threshold_n_s."""
+    """RUNNING until a new TactileFrame in contact shows a shear transient (rate or step)."""
 
     type_name = "watch_shear_transient"
+    # The event: shear_transient_n_s >= threshold_n_s; or, with rise_ratio, |shear_n|
+    # stepping up to rise_ratio x its median over the window_s before (a relative step,
+    # whatever the shear's level while things slide).
 
     @dataclass(frozen=True)
     class Params:
         finger: str = param("whose roller sensor to watch", "A", choices=SINGLE_FINGER_CHOICES)
         threshold_n_s: float = param(
-            "shear_transient_n_s that counts as the event", 20.0, range=(0.0, None)
+            "shear_transient_n_s that counts as the event (unless rise_ratio is set)",
+            20.0,
+            range=(0.0, None),
+        )
+        rise_ratio: float | None = param(
+            "if set, the event is instead |shear_n| reaching this multiple of its median over"
+            " the window_s that ends rise_s before the frame",
+            None,
+            range=(1.0, None),
+        )
+        window_s: float = param(
+            "with rise_ratio: how long a stretch before the step sets the level",
+            0.3,
+            range=(0.05, None),
+        )
+        rise_s: float = param(
+            "with rise_ratio: how long the step itself may take", 0.07, range=(0.0, None)
         )
         settle_s: float = param(
             "ignore frames captured this long after the start: the shear's own rise as a"
@@ -83,32 +108,61 @@ class WatchShearTransient(TimedAction):
 
     inputs = (TACTILE,)
     outputs = (Port("transient_time_s", "capture time of the frame that showed the transient"),)
-    peak_n_s: float  # largest transient seen so far in contact, for the timeout message
+    peak: float  # largest transient (N/s) or step ratio seen so far, for the timeout message
 
     def start(self) -> None:
-        self.peak_n_s = 0.0
+        self.peak = 0.0
+        self._last_sequence = -1
+        self._history: deque[tuple[float, float]] = deque()  # (capture time, |shear| N)
 
     def update(self) -> Status:
         p = self.params
         frame: TactileFrame | None = self.read(TACTILE.name)
         # Frames captured before the node started (and settled) belong to an earlier motion.
         settled_s = self.started_s + p.settle_s
-        if frame is not None and frame.contact and frame.capture_time_s > settled_s:
-            self.peak_n_s = max(self.peak_n_s, frame.shear_transient_n_s)
-            if frame.shear_transient_n_s >= p.threshold_n_s:
+        new = frame is not None and frame.sequence != self._last_sequence
+        if new and frame.contact and frame.capture_time_s > settled_s:
+            self._last_sequence = frame.sequence
+            value = self._step_ratio(frame) if p.rise_ratio else frame.shear_transient_n_s
+            self.peak = max(self.peak, value)
+            if value >= (p.rise_ratio or p.threshold_n_s):
                 self.write("transient_time_s", frame.capture_time_s)
                 self.feedback_message = (
-                    f"shear transient {frame.shear_transient_n_s:.1f} N/s on finger {p.finger}"
+                    f"shear {self._amount(value)} on finger {p.finger}"
                     f" at {frame.capture_time_s:.3f} s"
                 )
                 return Status.SUCCESS
         if self.timed_out(p.timeout_s):
             self.feedback_message = (
-                f"no shear transient >= {p.threshold_n_s:g} N/s on finger {p.finger}"
-                f" within {p.timeout_s:g} s (peak {self.peak_n_s:.1f} N/s)"
+                f"no shear {self._target()} on finger {p.finger} within {p.timeout_s:g} s"
+                f" (peak {self._amount(self.peak, name=False)})"
             )
             return Status.FAILURE
         self.feedback_message = (
-            f"watching finger {p.finger}: peak {self.peak_n_s:.1f} of {p.threshold_n_s:g} N/s"
+            f"watching finger {p.finger}: peak {self._amount(self.peak, name=False)}"
+            f" of {self._target(name=False)}"
         )
         return Status.RUNNING
+
+    def _target(self, name: bool = True) -> str:
+        p = self.params
+        if p.rise_ratio:
+            return f"{'step >= ' if name else ''}{p.rise_ratio:g}x"
+        return f"{'transient >= ' if name else ''}{p.threshold_n_s:g} N/s"
+
+    def _amount(self, value: float, name: bool = True) -> str:
+        if self.params.rise_ratio:
+            return f"{'step ' if name else ''}{value:.2f}x"
+        return f"{'transient ' if name else ''}{value:.1f} N/s"
+
+    def _step_ratio(self, frame: TactileFrame) -> float:
+        """|shear| over its median in the window that ends rise_s before this frame."""
+        p = self.params
+        now_s, magnitude = frame.capture_time_s, math.hypot(*frame.shear_n)
+        self._history.append((now_s, magnitude))
+        while self._history and self._history[0][0] < now_s - p.rise_s - p.window_s:
+            self._history.popleft()
+        level = [m for t, m in self._history if t <= now_s - p.rise_s]
+        if len(level) < MIN_LEVEL_FRAMES:
+            return 0.0
+        return magnitude / max(statistics.median(level), MIN_LEVEL_N)

@@ -559,6 +559,30 @@ def test_watch_shear_transient_settle_time_skips_the_onset_of_a_motion(mock_back
         assert result.outcome == outcome, (settle_s, result.message)
 
 
+def test_watch_shear_transient_rise_ratio_measures_a_step_against_the_level_before(
+    mock_backend,
+):
+    """Shear at 1 N from 0.2 s, stepping to 2.5 N at 0.8 s: a 2.5x step, whatever the
+    rate; a 2x ratio catches it, a 3x one does not and reports the peak."""
+    script = TactileScript(
+        normal_force_n=lambda t: 5.0,
+        shear_steps=(ShearStep(0.2, (0.0, 1.0)), ShearStep(0.8, (0.0, 1.5))),
+    )
+    outcomes = {}
+    for ratio in (2.0, 3.0):
+        backend = mock_backend("empty", tactile=QUIET_TACTILE, scripts={"A": script})
+        params = {"rise_ratio": ratio, "window_s": 0.3, "settle_s": 0.3, "timeout_s": 1.5}
+        watch = WatchShearTransient("watch", params=params)
+        result, blackboard = run_behaviour(watch, backend)
+        outcomes[ratio] = (result, blackboard)
+    result, blackboard = outcomes[2.0]
+    assert result.outcome == "success", result.message
+    assert 0.8 <= blackboard["/transient_time_s"] < 0.9
+    result, _ = outcomes[3.0]
+    assert result.outcome == "failure"
+    assert result.message.startswith("no shear step >= 3x on finger A within 1.5 s (peak 2.5")
+
+
 def test_watch_shear_transient_tells_one_card_from_a_stack(mock_backend, trrg_plugins):
     """The paper's card picking: pinch the deck's edge, peel with A until one card is left."""
     backend = mock_backend("card_deck", seed=3)

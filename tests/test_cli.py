@@ -71,9 +71,9 @@ def test_missing_tree_file_exits_2(capsys):
 
 
 def test_set_changes_a_blackboard_value(capsys):
-    code = cli.run_main([CARD_PICK, "--backend", "mock", "--set", "transient_n_s=1000", "--quiet"])
-    assert code == 1  # no transient is that large: the watch times out
-    assert "no shear transient >= 1000 N/s" in capsys.readouterr().out
+    code = cli.run_main([CARD_PICK, "--backend", "mock", "--set", "step_ratio=50", "--quiet"])
+    assert code == 1  # no step is that large: the watch times out
+    assert "no shear step >= 50x" in capsys.readouterr().out
 
 
 def test_validate_reports_every_file(capsys, tmp_path):

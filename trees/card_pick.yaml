@@ -5,8 +5,8 @@
 # under the top one back into the deck while B holds still. The cards slip at their
 # weakest interface, a few at a time, and the shear on A stays at the card-on-card
 # friction; once only the top card is left between the rollers, A pushes on a card that
-# B grips, and the shear jumps. That transient is the signal to stop rolling, back out
-# with the one card and lift it.
+# B grips, and the shear steps up to a few times its level while cards slid. That
+# transient is the signal to stop rolling, back out with the one card and lift it.
 version: 1
 main: card_pick
 scene: card_deck
@@ -16,7 +16,7 @@ blackboard:
   pinch_force_n: 4.0
   peel_speed_rad_s: -1.5                 # roller A's surface moves into the deck
   settle_s: 0.3                          # the shear's rise as the rolling starts is no event
-  transient_n_s: 12.0                    # shear transient that says one card is left
+  step_ratio: 1.9                        # shear step (x its level while cards slide) that says one card is left
   withdraw_offset_m: [-0.06, 0.0, 0.0]
   lift_offset_m: [0.0, 0.0, 0.03]
 trees:
@@ -25,7 +25,7 @@ trees:
       children:
         - move_linear: {name: reach_deck_edge, offset_m: "{reach_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
         - grasp: {force_n: "{pinch_force_n}", timeout_s: 2.0}
-        - subtree: {id: peel_until_one_card, ports: {speed_rad_s: "{peel_speed_rad_s}", settle_s: "{settle_s}", threshold_n_s: "{transient_n_s}"}}
+        - subtree: {id: peel_until_one_card, ports: {speed_rad_s: "{peel_speed_rad_s}", settle_s: "{settle_s}", rise_ratio: "{step_ratio}"}}
         - stop_rollers: {}
         - move_linear: {name: withdraw, offset_m: "{withdraw_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
         - move_linear: {name: lift, offset_m: "{lift_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
@@ -35,4 +35,4 @@ trees:
       policy: success_on_one
       children:
         - roll: {finger: A, speed_rad_s: "{speed_rad_s}"}
-        - watch_shear_transient: {finger: A, threshold_n_s: "{threshold_n_s}", settle_s: "{settle_s}", timeout_s: 8.0}
+        - watch_shear_transient: {finger: A, rise_ratio: "{rise_ratio}", window_s: 0.3, settle_s: "{settle_s}", timeout_s: 8.0}

@@ -25,6 +25,7 @@ SUFFIX_UNITS: dict[str, str] = {
     "_s": "s",
     "_px": "px",
     "_a": "A",
+    "_ratio": "1",  # dimensionless: a multiple of another value
 }
 
 # Suffixes of units that are not SI: recognised only to point the user to the SI name.
