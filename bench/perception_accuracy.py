@@ -1,0 +1,1028 @@
+"""Perception accuracy: the whole tactile pipeline on the simulator's ground truth, with the
+paper's Random Optimization tracker (RO) and the nearest-neighbour baseline (NN) side by side.
+
+Calibration is the product's: `trrg_bt.sensors.calibrate.calibrate` on the simulator's
+calibration scenes, into `$TRRG_BT_CALIBRATION_DIR` if set, else
+`~/.cache/trrg-bt/bench-calibration` (made once, ~40 s, then reused; `--calibration-dir` to
+choose). Two `TactilePipeline`s for finger A process every frame: RO as shipped, and NN with
+`markers.track_nearest` (gate: half a marker pitch, 8 px) in place of `markers.track` (the
+pipeline module's `markers` is swapped for a stand-in during the call; the stand-in also
+keeps what the tracker was given and returned, which `TactileFrame` does not carry).
+
+Frames are rendered by the simulator's `GelRenderer` (`shared_renderer()`, with its sensor
+noise and the stream's JPEG) from maps on the simulator's patch grid
+(`TactileOptics().patch_grid(*GRID_SHAPE)`), at known roller angles (the HAL's sense; the
+renderer is given -angle, as the simulated camera does):
+
+- **no contact**: random angles, a flat gel.
+- **ball presses** (scored): a 4 mm radius ball touching the undeformed gel at a random
+  (u, v), pressed 0.5-1.5 mm (evenly spread), random angle, no shear. Depth as the
+  simulator's gel model forms it: the gap g along each grid point's normal to the ball,
+  clip(press - g, 0, 3 mm), blurred by the gel's 0.3 mm spread (`GEL_SPREAD_SIGMA_M`).
+  Places are drawn where the contact, the spread and a 1 mm margin lie in the pipeline's gel
+  region (off the encoder band and the rim), anywhere else on the patch.
+- **shallow presses** (diagnostic, not scored): 0.2-0.4 mm, the depths the calibration's
+  2-6.5 N presses reach, placed where the calibration scene presses (along and around
+  ranges of `scenes.CALIB_BALL_*_RANGE_M`): the photometric model on its own ground.
+- **rolling** (scored): 16-frame sequences with the roller turning 0 to 7.5 px of pattern
+  a frame at mid-length (half a marker pitch is 7.8 px), so marker rows enter and leave the
+  image: no contact; a Gaussian shear bump (sigma 2 mm) swinging up to 0.6 mm (4.8 px) with
+  a 6-frame period; the whole gel beyond the encoder band sheared alike up to 0.9 mm (7.2
+  px; a 1.5 mm ramp to 0 at the band, which must not move); a 1 mm ball press with the
+  simulator's shear falloff (contact blurred by 1.5 mm) swinging up to 0.45 mm.
+- **stress** (shown, not scored): a 1.2 mm shear bump, and a 1.5 mm press with 0.6 mm of
+  shear, at 0 and 7.5 px a frame.
+
+Truth and scores:
+
+- Reference index: the table's `angle_rad` is relative to its reference 0, so its origin is
+  estimated first from 16 extra no-contact frames at known angles (true angle minus
+  `ReferenceTable.match_angle_rad` of a full-search lookup, circular median; the spread of
+  the 16 is printed). Reference k's true angle is then origin + angle_rad[k]; a frame is
+  exact when its index is the reference nearest its true angle, "tie" when within 0.1 px of
+  as near. Every frame of every set counts.
+- Depth: the true depth drawn into the unwarped image by bilinear interpolation of the grid
+  at each pixel's (u, v) (`Unwarper.u_grid_rad`, `v_grid_rad`), mm; the true contact is
+  where the ball's surface is inside the undeformed gel (the gap at each pixel's own surface
+  point, along its normal, below the press). RMSE pooled over every contact pixel of every
+  press; "gain" is the least-squares scale of seen on true depth in the contact. Beside it,
+  a diagnostic: the RMSE against the depth of the point each pixel sees along the camera's
+  oblique line of sight (the renderer's parallax, redone from `TactileOptics`), i.e. what
+  is left once that parallax is forgiven.
+- Contact centroid: the true depth-weighted centroid over the true contact, against
+  `TactileFrame.contact_centroid_uv`; error on the surface in mm (R0 du along, r(u) dv
+  around); RMS over the presses with a contact found (the count is printed). Also shown
+  against the line-of-sight depth's centroid.
+- Markers: each reference marker the pipeline tracks (detected in the matched reference,
+  shifted by the row offset) is identified with a printed one (the rotor's 26 x 64 grid at
+  the frame's true angle, within 3 px; else spurious). Where that printed marker shows now:
+  the point x with x + d(x) p(x) - s(x) = the printed point (the renderer's texture lookup:
+  shear s, parallax p of the indentation d), by fixed-point iteration; its true displacement
+  is that minus where it shows undeformed. Its true partner is the current detection within
+  4 px of there (none: it left the image, is masked or was not detected). Mismatch: wrong
+  partner, a partner where there is none, or none where there is one, over the reference
+  markers; displacement RMSE over the correct matches ("right") and over every marker with a
+  true partner ("all": filled-in displacements included).
+
+Targets: reference index exact >= 99 % of frames; depth RMSE <= 50 um in the contact for
+0.5-1.5 mm presses; centroid error <= 0.5 mm (RMS); mismatch <= 0.5 % and displacement error
+<= 0.2 px (RMSE over correct matches) on the scored rolling sequences. Fixed seeds; one
+thread (BLAS/OpenMP/OpenCV), pinned to CPU 0. Reports; exits 0 whatever the numbers (1 on
+an error). About a minute on one core (plus the calibration once).
+
+    .venv/bin/python bench/perception_accuracy.py [--presses 120] [--roll-frames 16]
+        [--no-contact 60] [--shallow 24] [--seed 0] [--calibration-dir DIR]
+"""
+
+# ruff: noqa: E402  (one BLAS/OpenMP thread must be asked for before numpy is imported)
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse
+import datetime
+import hashlib
+import math
+import platform
+import shlex
+import subprocess
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib.metadata import version
+from pathlib import Path
+from unittest import mock
+
+import cv2
+import numpy as np
+from scipy.ndimage import map_coordinates
+from scipy.spatial import cKDTree
+
+from trrg_bt.drivers.sim.gel_image import GelRenderer
+from trrg_bt.drivers.sim.scenes import CALIB_BALL_ALONG_RANGE_M, CALIB_BALL_HEIGHT_RANGE_M
+from trrg_bt.drivers.sim.tactile_camera import (
+    GEL_SPREAD_SIGMA_M,
+    GRID_SHAPE,
+    MAX_DEPTH_M,
+    SHEAR_FALLOFF_SIGMA_M,
+    sensor_fingerprint,
+    shared_renderer,
+)
+from trrg_bt.hal import FINGERS
+from trrg_bt.sensors import markers
+from trrg_bt.sensors import pipeline as pipeline_module
+from trrg_bt.sensors.calibrate import calibrate, scene_opener
+from trrg_bt.sensors.calibration import (
+    CALIBRATION_DIR_ENV,
+    STAGES,
+    CalibrationMissing,
+    SensorCalibration,
+    sensor_dir,
+)
+from trrg_bt.sensors.contact import DEFAULT_CONTACT_DEPTH_MM
+from trrg_bt.sensors.pipeline import TactilePipeline
+from trrg_bt.sensors.roller_print import ENCODER_BAND_MM, MARKER_PITCH_MM
+
+cv2.setNumThreads(1)
+
+BACKEND = "sim"
+FINGER = "A"
+DEFAULT_ROOT = Path.home() / ".cache" / "trrg-bt" / "bench-calibration"
+BALL_RADIUS_M = 0.004
+PRESS_RANGE_M = (0.0005, 0.0015)
+PLACE_MARGIN_MM = 1.0  # the drawn contact stays this far inside the gel region
+SPEEDS_PX = (0.0, 2.0, 4.0, 6.0, 7.0, 7.5)  # pattern rows a frame at mid-length
+SWING_PERIOD = 6  # frames
+BUMP_SIGMA_M = 0.002
+UNIFORM_RAMP_M = 0.0015  # the uniform shear ramps up over this from the encoder band
+ROLL_PRESS_M = 0.001
+STRESS_SPEEDS_PX = (0.0, 7.5)
+SHALLOW_RANGE_M = (0.0002, 0.0004)  # what the calibration's 2-6.5 N presses reach
+SHEAR_CUT = 0.02  # shear below this share of its peak is 0 (as the simulator cuts it)
+ORIGIN_FRAMES = 16
+TIE_PX = 0.1
+ID_GATE_PX = 3.0  # a reference marker this close to a printed one is that one
+PARTNER_GATE_PX = 4.0  # a current detection this close to the true position is the partner
+FIXED_POINT_STEPS = 8
+TARGET_EXACT = 0.99
+TARGET_DEPTH_UM = 50.0
+TARGET_CENTROID_MM = 0.5
+TARGET_MISMATCH = 0.005
+TARGET_DISPLACEMENT_PX = 0.2
+TRACKERS = ("RO", "NN")
+SECTIONS = ("no contact", "ball presses", "shallow presses", "rolling", "rolling, stress")
+VERDICT = {True: "PASS", False: "FAIL"}
+
+
+@dataclass(frozen=True)
+class RollCase:
+    """A rolling sequence's contact: its shear map, swing amplitude and ball press."""
+
+    shear: str  # "none", "bump" (Gaussian), "uniform" (beyond the band), "falloff" (sim's)
+    shear_m: float = 0.0
+    press_m: float = 0.0
+
+
+SEQUENCES = {  # scored against the targets
+    "roll": RollCase("none"),
+    "roll + shear bump": RollCase("bump", 0.0006),
+    "roll + uniform shear": RollCase("uniform", 0.0009),
+    "roll + press + shear": RollCase("falloff", 0.00045, ROLL_PRESS_M),
+}
+STRESS = {  # beyond them: shown, not scored
+    "roll + 1.2 mm shear bump": RollCase("bump", 0.0012),
+    "roll + 1.5 mm press + 0.6 mm shear": RollCase("falloff", 0.0006, 0.0015),
+}
+
+
+# --------------------------------------------------------------------------- calibration
+def calibration_root(override: Path | None = None) -> Path:
+    if override is not None:
+        return override
+    env = os.environ.get(CALIBRATION_DIR_ENV)
+    return Path(env) if env else DEFAULT_ROOT
+
+
+def load_calibration(
+    root: Path, finger: str = FINGER, report: Callable[[str], None] = print
+) -> tuple[SensorCalibration, str]:
+    """The simulated sensor's calibration from `root`, made there first if missing (the
+    same stages, scenes and files as `trrg-calibrate all --backend sim`)."""
+    sensor_id = sensor_fingerprint()  # what SimBackend.sensor_id reports
+    directory = sensor_dir(BACKEND, sensor_id, finger, root)
+    try:
+        return SensorCalibration.load(directory, finger, BACKEND), f"reused {directory}"
+    except CalibrationMissing:
+        pass
+    report(f"  no calibration in {directory}: calibrating the simulated sensors (once)")
+    start = time.perf_counter()
+    ids = {f: sensor_id for f in FINGERS}
+    calibrate(scene_opener(BACKEND), BACKEND, ids, STAGES, root, report=lambda s: report("  " + s))
+    took = time.perf_counter() - start
+    return SensorCalibration.load(directory, finger, BACKEND), f"made {directory} ({took:.0f} s)"
+
+
+# --------------------------------------------------------------------------- machine facts
+def pin_to_one_core() -> str:
+    try:
+        os.sched_setaffinity(0, {0})
+    except (AttributeError, OSError) as error:
+        return f"not pinned ({error})"
+    return "pinned to CPU 0"
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def source_state() -> str:
+    """The checkout's commit and which files under sensors/ differ from it."""
+    repo = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(repo), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        changed = subprocess.run(
+            ["git", "-C", str(repo), "status", "--porcelain", "--", "sensors"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.split("\n")
+    except (OSError, subprocess.SubprocessError):
+        return "source: not a git checkout"
+    files = [line[3:] for line in changed if line.strip()]
+    digests = [
+        f"{name} sha1 {hashlib.sha1((repo / name).read_bytes()).hexdigest()[:10]}"
+        for name in files
+        if (repo / name).is_file()
+    ]
+    return f"source: commit {commit}" + (
+        f", uncommitted: {', '.join(digests)}" if digests else ", sensors/ as committed"
+    )
+
+
+def machine_facts(pinned: str) -> list[str]:
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (math.nan,) * 3
+    return [
+        f"  command: {shlex.join([sys.executable, *sys.argv])}",
+        f"  {source_state()}",
+        f"  {datetime.datetime.now().isoformat(timespec='seconds')}, {platform.node()},"
+        f" {platform.platform()}",
+        f"  {cpu_model()}, {os.cpu_count()} CPUs, {pinned}, load average"
+        f" {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}",
+        f"  Python {platform.python_version()}, numpy {version('numpy')}, scipy"
+        f" {version('scipy')}, OpenCV {cv2.__version__}; BLAS/OpenMP/OpenCV threads 1",
+    ]
+
+
+# --------------------------------------------------------------------------- tracker swap
+class TrackerStandIn:
+    """Stands in for the `markers` module inside `trrg_bt.sensors.pipeline` for one call:
+    `track` is RO or NN, everything else the module's own; keeps what the tracker was given
+    (reference as passed, its xy, current xy) and returned."""
+
+    def __init__(self, name: str, pitch_px: float):
+        self.name = name
+        self.gate_px = pitch_px / 2
+        self.last = None
+
+    def __getattr__(self, attribute: str):
+        return getattr(markers, attribute)
+
+    def track(self, reference, current, **settings):
+        if self.name == "NN":
+            result = markers.track_nearest(reference, current, self.gate_px)
+        else:
+            result = markers.track(reference, current, **settings)
+        xy = reference.xy if isinstance(reference, markers.ReferenceMarkers) else reference
+        self.last = TrackCall(reference, np.asarray(xy, float), np.asarray(current, float), result)
+        return result
+
+
+@dataclass(frozen=True)
+class TrackCall:
+    given: object  # the reference as the pipeline passed it (array or ReferenceMarkers)
+    reference_xy: np.ndarray
+    current_xy: np.ndarray
+    result: markers.MarkerTrack
+
+
+@dataclass
+class Perceiver:
+    """One pipeline with its tracker."""
+
+    name: str
+    pipeline: TactilePipeline
+    stand_in: TrackerStandIn
+    sequence: int = 0
+
+    def process(self, image: np.ndarray):
+        self.sequence += 1
+        with mock.patch.object(pipeline_module, "markers", self.stand_in):
+            frame = self.pipeline.process(image, self.sequence / 30.0, self.sequence, FINGER)
+        return frame, self.stand_in.last
+
+
+# --------------------------------------------------------------------------- ground truth
+@dataclass
+class Scene:
+    """What one frame is rendered from (maps on the patch grid, metres)."""
+
+    angle_rad: float  # HAL sense
+    depth_m: np.ndarray | None = None
+    shear_m: np.ndarray | None = None
+    ball: tuple[float, float, float] | None = None  # u0, v0 (rad), press (m)
+
+
+class Truth:
+    """The simulator's geometry on the patch grid and on the unwarped image's pixels."""
+
+    def __init__(self, renderer: GelRenderer, pipeline: TactilePipeline):
+        optics = renderer.optics
+        self.renderer = renderer
+        self.optics = optics
+        self.roller = optics.roller
+        self.unwarper = pipeline.unwarper
+        self.px_per_mm = pipeline.px_per_mm
+        self.region = pipeline.region
+        self.u_axis, self.v_axis = optics.patch_grid(*GRID_SHAPE)
+        grid_u, grid_v = np.meshgrid(self.u_axis, self.v_axis, indexing="ij")
+        self.grid_u, self.grid_v = grid_u, grid_v
+        self.grid_points = optics.surface_points(grid_u, grid_v)
+        self.grid_normals = self.roller.normal(grid_u, grid_v)
+        self.cell_u_m = self.roller.r0_m * (self.u_axis[1] - self.u_axis[0])
+        self.cell_v_m = self.roller.mid_radius_m * (self.v_axis[1] - self.v_axis[0])
+        uw = self.unwarper
+        gi, gj = self.grid_coordinates(uw.u_grid_rad, uw.v_grid_rad)
+        self.map_i, self.map_j = gi.astype(np.float32), gj.astype(np.float32)
+        self.pixel_points = uw.surface_points_m
+        self.pixel_normals = uw.surface_normals
+        self.pixel_parallax = self.parallax(uw.u_grid_rad, uw.v_grid_rad)
+        self.region_reach_px = cv2.distanceTransform(self.region.astype(np.uint8), cv2.DIST_L2, 5)
+        a = renderer.appearance
+        rows_m = a.marker_first_row_m + a.marker_pitch_u_m * np.arange(a.marker_rows)
+        self.marker_u = -self.roller.u_max + rows_m / self.roller.r0_m
+        self.marker_v_pitch = 2 * math.pi / a.marker_columns
+        self.rows_per_rad = uw.rows / (2 * uw.v_max_rad)  # pattern rows per rad of roll
+        self.pitch_px = MARKER_PITCH_MM * self.px_per_mm
+
+    # --- fields -------------------------------------------------------------------------
+    def grid_coordinates(self, u, v) -> tuple[np.ndarray, np.ndarray]:
+        """Fractional (row, column) of the patch grid at (u, v)."""
+        (u0, u1), (v0, v1) = self.u_axis[[0, -1]], self.v_axis[[0, -1]]
+        n_u, n_v = GRID_SHAPE
+        gi = (np.asarray(u, float) - u0) / (u1 - u0) * (n_u - 1)
+        gj = (np.asarray(v, float) - v0) / (v1 - v0) * (n_v - 1)
+        return gi, gj
+
+    def sample(self, grid_field: np.ndarray, u, v) -> np.ndarray:
+        """Bilinear samples of a grid map (n_u x n_v or n_u x n_v x 2) at points (u, v)."""
+        gi, gj = self.grid_coordinates(u, v)
+        if grid_field.ndim == 2:
+            return map_coordinates(grid_field, [gi, gj], order=1, mode="constant", cval=0.0)
+        return np.stack(
+            [
+                map_coordinates(grid_field[..., c], [gi, gj], order=1, mode="constant", cval=0.0)
+                for c in range(grid_field.shape[2])
+            ],
+            axis=-1,
+        )
+
+    def on_pixels(self, grid_field: np.ndarray) -> np.ndarray:
+        """A grid map drawn into the unwarped image (bilinear, 0 off the patch)."""
+        return cv2.remap(
+            grid_field.astype(np.float32),
+            self.map_j,
+            self.map_i,
+            cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=0,
+        )
+
+    def parallax(self, u, v) -> np.ndarray:
+        """m of arc (along u, along v) the seen point moves per m of indentation (..., 2)."""
+        o = self.optics
+        u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+        eye = o.mirror.reflect_points(o.camera_center)
+        ray = o.surface_points(u, v) - eye
+        ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+        n_out = self.roller.normal(u, v)
+        e_u = np.stack([-np.sin(u) * np.cos(v), np.sin(u) * np.sin(v), np.cos(u)], -1)
+        e_v = np.stack([-np.sin(v), -np.cos(v), np.zeros_like(v)], -1)
+        along_n = np.einsum("...k,...k->...", ray, n_out)
+        return np.stack(
+            [
+                -np.einsum("...k,...k->...", ray, e_u) / along_n,
+                -np.einsum("...k,...k->...", ray, e_v) / along_n,
+            ],
+            axis=-1,
+        )
+
+    # --- a ball press -------------------------------------------------------------------
+    def ball_depth(self, u0: float, v0: float, press_m: float) -> np.ndarray:
+        """The gel model's indentation (m) on the grid by a ball touching at (u0, v0)."""
+        raw = np.clip(press_m - self._gap(self.grid_points, self.grid_normals, u0, v0), 0, None)
+        raw = np.minimum(raw, MAX_DEPTH_M).astype(np.float32)
+        depth = cv2.GaussianBlur(
+            raw,
+            (0, 0),
+            sigmaX=GEL_SPREAD_SIGMA_M / self.cell_v_m,
+            sigmaY=GEL_SPREAD_SIGMA_M / self.cell_u_m,
+            borderType=cv2.BORDER_CONSTANT,
+        )
+        depth[depth < 1e-7] = 0.0
+        return depth
+
+    def contact_pixels(self, u0: float, v0: float, press_m: float) -> np.ndarray:
+        """Unwarped pixels where the ball is inside the undeformed gel."""
+        return self._gap(self.pixel_points, self.pixel_normals, u0, v0) < press_m
+
+    def _gap(self, points, normals, u0, v0) -> np.ndarray:
+        """Distance along each outward normal to the ball touching the surface at (u0, v0)
+        (inf where the normal line misses it)."""
+        centre = self.roller.point(u0, v0) + BALL_RADIUS_M * self.roller.normal(u0, v0)
+        w = points - centre
+        b = np.einsum("...k,...k->...", normals, w)
+        c = np.einsum("...k,...k->...", w, w) - BALL_RADIUS_M**2
+        disc = b * b - c
+        with np.errstate(invalid="ignore"):
+            gap = -b - np.sqrt(disc)
+        return np.where(disc >= 0, gap, np.inf)
+
+    def place_ball(self, press_m: float, rng: np.random.Generator) -> tuple[float, float]:
+        """A random (u0, v0) whose contact (+ spread + margin) lies in the gel region."""
+        reach_mm = math.sqrt(2 * BALL_RADIUS_M * press_m) * 1e3 + 3 * GEL_SPREAD_SIGMA_M * 1e3
+        need_px = (reach_mm + PLACE_MARGIN_MM) * self.px_per_mm
+        (u_lo, u_hi), (v_lo, v_hi) = self.optics.u_range_rad, self.optics.v_range_rad
+        for _ in range(10_000):
+            u0, v0 = rng.uniform(u_lo, u_hi), rng.uniform(v_lo, v_hi)
+            col, row = self.unwarper.uv_to_pixel(u0, v0)
+            c, r = round(float(col)), round(float(row))
+            inside = 0 <= r < self.region.shape[0] and 0 <= c < self.region.shape[1]
+            if inside and self.region_reach_px[r, c] >= need_px:
+                return float(u0), float(v0)
+        raise RuntimeError("no place in the gel region fits the ball's contact")
+
+    # --- shear maps ---------------------------------------------------------------------
+    def shear_bump(self, u0, v0, vector_m) -> np.ndarray:
+        du = self.roller.r0_m * (self.grid_u - u0)
+        dv = self.roller.radius_at(self.grid_u) * (self.grid_v - v0)
+        g = np.exp(-(du * du + dv * dv) / (2 * BUMP_SIGMA_M**2))
+        g[g < SHEAR_CUT] = 0.0
+        return (g[..., None] * np.asarray(vector_m)[None, None, :]).astype(np.float32)
+
+    def shear_uniform(self, vector_m) -> np.ndarray:
+        """The whole gel moved alike, except the encoder band (a ramp from its edge)."""
+        from_bottom = (self.grid_u + self.roller.u_max) * self.roller.r0_m
+        start = ENCODER_BAND_MM[1] * 1e-3 + 0.001
+        w = np.clip((from_bottom - start) / UNIFORM_RAMP_M, 0.0, 1.0)
+        return (w[..., None] * np.asarray(vector_m)[None, None, :]).astype(np.float32)
+
+    def shear_falloff(self, depth_m: np.ndarray, vector_m) -> np.ndarray:
+        """The simulator's shear shape: the contact mask blurred by 1.5 mm, peak 1."""
+        mask = (depth_m > 0).astype(np.float32)
+        falloff = cv2.GaussianBlur(
+            mask,
+            (0, 0),
+            sigmaX=SHEAR_FALLOFF_SIGMA_M / self.cell_v_m,
+            sigmaY=SHEAR_FALLOFF_SIGMA_M / self.cell_u_m,
+            borderType=cv2.BORDER_CONSTANT,
+        )
+        falloff /= falloff.max()
+        falloff[falloff < SHEAR_CUT] = 0.0
+        return (falloff[..., None] * np.asarray(vector_m)[None, None, :]).astype(np.float32)
+
+    def centroid_uv(self, depth_mm: np.ndarray, mask: np.ndarray) -> tuple[float, float]:
+        """The depth-weighted centroid of `mask`'s pixels, (u, v) rad."""
+        rows, cols = np.nonzero(mask)
+        w = depth_mm[rows, cols]
+        return self.unwarper.pixel_to_uv(float(cols @ w / w.sum()), float(rows @ w / w.sum()))
+
+    def surface_error_mm(self, u, v, u_true, v_true) -> np.ndarray:
+        """(along, around) mm on the surface from the true point to (u, v)."""
+        along = (u - u_true) * self.roller.r0_m * 1e3
+        around = (v - v_true) * float(self.roller.radius_at(u_true)) * 1e3
+        return np.array([along, around])
+
+    # --- frames -------------------------------------------------------------------------
+    def render(self, scene: Scene, rng: np.random.Generator) -> np.ndarray:
+        return self.renderer.render(scene.depth_m, scene.shear_m, -scene.angle_rad, rng)
+
+    def depth_mm_on_pixels(self, depth_m: np.ndarray) -> np.ndarray:
+        return 1e3 * self.on_pixels(depth_m).astype(np.float64)
+
+    def line_of_sight_depth_mm(self, depth_m: np.ndarray) -> np.ndarray:
+        """The indentation of the point each unwarped pixel sees (the renderer's parallax:
+        pixel x shows the surface at x + d(x) p(x))."""
+        uw = self.unwarper
+        d = self.on_pixels(depth_m).astype(np.float64)
+        u = uw.u_grid_rad + d * self.pixel_parallax[..., 0] / self.roller.r0_m
+        v = uw.v_grid_rad + d * self.pixel_parallax[..., 1] / self.roller.radius_at(u)
+        return 1e3 * self.sample(depth_m, u, v)
+
+    def true_markers(self, reference_px: np.ndarray, scene: Scene):
+        """For each reference marker: whether it is a printed one, where that one shows now
+        (unwarped px) and its true displacement from where it shows undeformed (px)."""
+        uw = self.unwarper
+        u, v = uw.pixel_to_uv(reference_px[:, 0], reference_px[:, 1])
+        u_p = self.marker_u[np.abs(u[:, None] - self.marker_u[None, :]).argmin(axis=1)]
+        pitch = self.marker_v_pitch
+        v_rotor = np.round((v + scene.angle_rad) / pitch - 0.5) * pitch + pitch / 2
+        v_seen = v_rotor - scene.angle_rad
+        col0, row0 = uw.uv_to_pixel(u_p, v_seen)
+        still = np.column_stack([col0, row0])
+        printed = np.linalg.norm(still - reference_px, axis=1) < ID_GATE_PX
+        x_u, x_v = u_p.copy(), v_seen.copy()
+        if scene.depth_m is not None or scene.shear_m is not None:
+            r0 = self.roller.r0_m
+            for _ in range(FIXED_POINT_STEPS):
+                moved = np.zeros((len(u_p), 2))
+                if scene.shear_m is not None:
+                    moved += self.sample(scene.shear_m, x_u, x_v)
+                if scene.depth_m is not None:
+                    d = self.sample(scene.depth_m, x_u, x_v)
+                    moved -= d[:, None] * self.parallax(x_u, x_v)
+                x_u = u_p + moved[:, 0] / r0
+                x_v = v_seen + moved[:, 1] / self.roller.radius_at(x_u)
+        col1, row1 = uw.uv_to_pixel(x_u, x_v)
+        now = np.column_stack([col1, row1])
+        return printed, now, now - still
+
+
+# --------------------------------------------------------------------------- scoring
+@dataclass
+class MarkerTally:
+    wrong: int = 0
+    total: int = 0
+    right_sq: list[np.ndarray] = field(default_factory=list)
+    all_sq: list[np.ndarray] = field(default_factory=list)
+
+    def add(self, match, truth, displacement, true_displacement) -> None:
+        self.wrong += int(np.count_nonzero(match != truth))
+        self.total += len(match)
+        error_sq = ((displacement - true_displacement) ** 2).sum(axis=1)
+        self.right_sq.append(error_sq[(match == truth) & (truth >= 0)])
+        self.all_sq.append(error_sq[truth >= 0])
+
+    def merge(self, other: MarkerTally) -> None:
+        self.wrong += other.wrong
+        self.total += other.total
+        self.right_sq += other.right_sq
+        self.all_sq += other.all_sq
+
+    @property
+    def mismatch(self) -> float:
+        return self.wrong / max(self.total, 1)
+
+    def rmse(self, which: str) -> float:
+        parts = self.right_sq if which == "right" else self.all_sq
+        values = np.concatenate(parts) if parts else np.zeros(0)
+        return float(np.sqrt(values.mean())) if len(values) else math.nan
+
+
+@dataclass
+class IndexTally:
+    exact: int = 0
+    tie: int = 0
+    frames: int = 0
+    unreliable: int = 0
+
+    def merge(self, other: IndexTally) -> None:
+        self.exact += other.exact
+        self.tie += other.tie
+        self.frames += other.frames
+        self.unreliable += other.unreliable
+
+    @property
+    def rate(self) -> float:
+        return self.exact / max(self.frames, 1)
+
+
+@dataclass
+class PressTally:
+    depth_sq: list[np.ndarray] = field(default_factory=list)
+    sight_sq: list[np.ndarray] = field(default_factory=list)
+    frame_rmse_um: list[float] = field(default_factory=list)
+    press_mm: list[float] = field(default_factory=list)
+    gain: list[float] = field(default_factory=list)  # least-squares seen / true depth
+    centroid_mm: list[np.ndarray] = field(default_factory=list)  # signed (along, around)
+    sight_centroid_mm: list[np.ndarray] = field(default_factory=list)  # vs the seen one
+    missed: int = 0
+    frames: int = 0
+
+    def depth_rmse_um(self, which: str = "depth", keep: np.ndarray | None = None) -> float:
+        parts = self.depth_sq if which == "depth" else self.sight_sq
+        if keep is not None:
+            parts = [p for p, k in zip(parts, keep, strict=True) if k]
+        values = np.concatenate(parts) if parts else np.zeros(0)
+        return float(1e3 * np.sqrt(values.mean())) if len(values) else math.nan
+
+
+def reference_truth(table, origin_rad: float) -> tuple[np.ndarray, float]:
+    return origin_rad + table.angle_rad, table.rows_per_turn_px / (2 * math.pi)
+
+
+def score_index(tally: IndexTally, frame, angle_rad, ref_angles, rows_per_rad) -> None:
+    delta = (angle_rad - ref_angles + math.pi) % (2 * math.pi) - math.pi
+    distance_px = np.abs(delta) * rows_per_rad
+    nearest = int(np.argmin(distance_px))
+    tally.frames += 1
+    tally.exact += frame.reference_index == nearest
+    tally.tie += distance_px[frame.reference_index] - distance_px[nearest] <= TIE_PX
+    tally.unreliable += bool(frame.quality.low_encoder_confidence)
+
+
+def score_markers(tally: MarkerTally, truth: Truth, scene: Scene, record) -> None:
+    reference, current, result = record.reference_xy, record.current_xy, record.result
+    if len(reference) == 0:
+        return
+    printed, now, true_disp = truth.true_markers(reference, scene)
+    partner = np.full(len(reference), -1)
+    if len(current):
+        dist, nearest = cKDTree(current).query(now, distance_upper_bound=PARTNER_GATE_PX)
+        found = printed & np.isfinite(dist)
+        partner[found] = nearest[found]
+    true_disp = np.where(partner[:, None] >= 0, true_disp, 0.0)
+    tally.add(result.match, partner, result.displacement_px, true_disp)
+
+
+def score_press(tally: PressTally, truth: Truth, scene: Scene, frame) -> None:
+    u0, v0, press = scene.ball
+    contact = truth.contact_pixels(u0, v0, press)
+    true_mm = truth.depth_mm_on_pixels(scene.depth_m)
+    sight_mm = truth.line_of_sight_depth_mm(scene.depth_m)
+    seen = np.asarray(frame.depth_mm, float)
+    error = seen[contact] - true_mm[contact]
+    tally.frames += 1
+    tally.depth_sq.append(error**2)
+    tally.sight_sq.append((seen[contact] - sight_mm[contact]) ** 2)
+    tally.frame_rmse_um.append(float(1e3 * np.sqrt(np.mean(error**2))))
+    t = true_mm[contact]
+    tally.gain.append(float(seen[contact] @ t / (t @ t)))
+    tally.press_mm.append(press * 1e3)
+    if not frame.contact:
+        tally.missed += 1
+        return
+    u_s, v_s = frame.contact_centroid_uv
+    tally.centroid_mm.append(truth.surface_error_mm(u_s, v_s, *truth.centroid_uv(true_mm, contact)))
+    sight = sight_mm > DEFAULT_CONTACT_DEPTH_MM
+    if sight.any():
+        u_l, v_l = truth.centroid_uv(sight_mm, sight)
+        tally.sight_centroid_mm.append(truth.surface_error_mm(u_s, v_s, u_l, v_l))
+
+
+# --------------------------------------------------------------------------- the runs
+def table_origin(perceiver: Perceiver, truth: Truth, rng) -> tuple[float, np.ndarray]:
+    """The true HAL angle of the table's reference 0, from no-contact frames at known
+    angles (circular median); and each frame's estimate's deviation from it (rad)."""
+    table = perceiver.pipeline.calibration.reference
+    estimates = []
+    for angle in rng.uniform(0, 2 * math.pi, ORIGIN_FRAMES):
+        unwarped = perceiver.pipeline.unwarper(truth.render(Scene(float(angle)), rng))
+        match = table.lookup(unwarped)
+        estimates.append(angle - table.match_angle_rad(match))
+    estimates = np.asarray(estimates)
+    first = estimates[0]
+    spread = (estimates - first + math.pi) % (2 * math.pi) - math.pi
+    origin = first + float(np.median(spread))
+    deviation = (estimates - origin + math.pi) % (2 * math.pi) - math.pi
+    return origin % (2 * math.pi), deviation
+
+
+def run_no_contact(perceivers, truth, n, rng, index, ref):
+    false_contacts = dict.fromkeys(TRACKERS, 0)
+    for angle in rng.uniform(0, 2 * math.pi, n):
+        scene = Scene(float(angle))
+        image = truth.render(scene, rng)
+        for p in perceivers:
+            frame, _ = p.process(image)
+            score_index(index[p.name], frame, scene.angle_rad, *ref)
+            false_contacts[p.name] += bool(frame.contact)
+    return false_contacts
+
+
+def run_presses(perceivers, truth, presses_m, place, rng, index, ref) -> dict[str, PressTally]:
+    """Ball presses of the given depths, in random order, each at `place(press, rng)`."""
+    tallies = {name: PressTally() for name in TRACKERS}
+    for press in rng.permutation(np.asarray(presses_m, float)):
+        u0, v0 = place(float(press), rng)
+        scene = Scene(float(rng.uniform(0, 2 * math.pi)), ball=(u0, v0, float(press)))
+        scene.depth_m = truth.ball_depth(u0, v0, float(press))
+        image = truth.render(scene, rng)
+        for p in perceivers:
+            frame, _ = p.process(image)
+            score_index(index[p.name], frame, scene.angle_rad, *ref)
+            score_press(tallies[p.name], truth, scene, frame)
+    return tallies
+
+
+def calibrated_place(truth: Truth):
+    """Where `trrg-calibrate photometric` presses its ball on the simulator (the scene's
+    along and height ranges), as (u0, v0)."""
+
+    def place(press_m: float, rng: np.random.Generator) -> tuple[float, float]:
+        along = rng.uniform(*CALIB_BALL_ALONG_RANGE_M)
+        height = rng.uniform(*CALIB_BALL_HEIGHT_RANGE_M)
+        return along / truth.roller.r0_m, height / truth.roller.mid_radius_m
+
+    return place
+
+
+def rolling_scenes(truth: Truth, kind: RollCase, speed_px: float, n_frames: int, rng):
+    """The scenes of one rolling sequence: the roller turning `speed_px` rows a frame, the
+    contact (if any) fixed on the stator side, its shear swinging."""
+    step = speed_px / truth.rows_per_rad
+    angle0 = rng.uniform(0, 2 * math.pi)
+    direction = rng.normal(size=2)
+    direction /= np.linalg.norm(direction)
+    phase = rng.uniform(0, 2 * math.pi)
+    u0, v0 = truth.place_ball(max(kind.press_m, ROLL_PRESS_M), rng)
+    depth = truth.ball_depth(u0, v0, kind.press_m) if kind.press_m > 0 else None
+    for t in range(n_frames):
+        vector = kind.shear_m * math.sin(2 * math.pi * t / SWING_PERIOD + phase) * direction
+        scene = Scene(float(angle0 + step * t))
+        if kind.shear == "bump":
+            scene.shear_m = truth.shear_bump(u0, v0, vector)
+        elif kind.shear == "uniform":
+            scene.shear_m = truth.shear_uniform(vector)
+        elif kind.shear == "falloff":
+            scene.shear_m = truth.shear_falloff(depth, vector)
+        if depth is not None:
+            scene.depth_m, scene.ball = depth, (u0, v0, kind.press_m)
+        yield scene
+
+
+def run_rolling(perceivers, truth, sequences, speeds, n_frames, seed, index, ref):
+    table = {}
+    for k, (name, kind) in enumerate(sequences.items()):
+        for m, speed in enumerate(speeds):
+            rng = np.random.default_rng([seed, 7, sum(map(ord, name)), k, m])
+            row = {n: MarkerTally() for n in TRACKERS}
+            for scene in rolling_scenes(truth, kind, speed, n_frames, rng):
+                image = truth.render(scene, rng)
+                for p in perceivers:
+                    frame, record = p.process(image)
+                    score_index(index[p.name], frame, scene.angle_rad, *ref)
+                    score_markers(row[p.name], truth, scene, record)
+            table[(name, speed)] = row
+    return table
+
+
+# --------------------------------------------------------------------------- report
+def report_markers(table) -> dict[str, MarkerTally]:
+    print(
+        f"  {'sequence':34} {'v px/fr':>7}  {'mismatch %':^15}  {'RMSE px, right':^15}"
+        f"  {'RMSE px, all':^15}"
+    )
+    print(f"  {'':34} {'':7}  " + "  ".join(f"{'RO':>7}{'NN':>8}" for _ in range(3)))
+    overall = {name: MarkerTally() for name in TRACKERS}
+    for (sequence, speed), row in table.items():
+        ro, nn = row["RO"], row["NN"]
+        print(
+            f"  {sequence:34} {speed:7.1f}  {100 * ro.mismatch:7.2f}{100 * nn.mismatch:8.2f}"
+            f"  {ro.rmse('right'):7.3f}{nn.rmse('right'):8.3f}"
+            f"  {ro.rmse('all'):7.3f}{nn.rmse('all'):8.3f}"
+        )
+        for name in TRACKERS:
+            overall[name].merge(row[name])
+    ro, nn = overall["RO"], overall["NN"]
+    print(
+        f"  {'all':34} {'':7}  {100 * ro.mismatch:7.2f}{100 * nn.mismatch:8.2f}"
+        f"  {ro.rmse('right'):7.3f}{nn.rmse('right'):8.3f}"
+        f"  {ro.rmse('all'):7.3f}{nn.rmse('all'):8.3f}"
+    )
+    print(f"  ({ro.total} reference markers scored per tracker)")
+    return overall
+
+
+def report_presses(tallies: dict[str, PressTally], edges_mm: np.ndarray) -> None:
+    print(
+        f"  {'press mm':11} {'frames':>6}  {'depth RMSE um':^15}  {'line of sight um':^16}"
+        f"  {'depth gain':^10}"
+    )
+    print(f"  {'':11} {'':6}  {'RO':>7}{'NN':>8}  {'RO':>7}{'NN':>9}  {'RO p50':>10}")
+    ro, nn = tallies["RO"], tallies["NN"]
+    for a, b in zip(edges_mm[:-1], edges_mm[1:], strict=True):
+        press = np.asarray(ro.press_mm)
+        keep = (press >= a - 1e-9) & (press <= b + 1e-9)
+        gain = np.asarray(ro.gain)[keep]
+        print(
+            f"  {a:.2f}-{b:.2f}   {int(keep.sum()):6d}"
+            f"  {ro.depth_rmse_um('depth', keep):7.1f}{nn.depth_rmse_um('depth', keep):8.1f}"
+            f"  {ro.depth_rmse_um('sight', keep):7.1f}{nn.depth_rmse_um('sight', keep):9.1f}"
+            f"  {np.median(gain) if len(gain) else math.nan:10.2f}"
+        )
+    print(
+        f"  {'all':11} {ro.frames:6d}  {ro.depth_rmse_um():7.1f}{nn.depth_rmse_um():8.1f}"
+        f"  {ro.depth_rmse_um('sight'):7.1f}{nn.depth_rmse_um('sight'):9.1f}"
+        f"  {np.median(ro.gain):10.2f}"
+    )
+    rmse = np.asarray(ro.frame_rmse_um)
+    gain = np.asarray(ro.gain)
+    print(
+        f"  per frame (RO): depth RMSE median {np.median(rmse):.1f} um, p90"
+        f" {np.percentile(rmse, 90):.1f}, max {rmse.max():.1f}; gain p10-p90"
+        f" {np.percentile(gain, 10):.2f}-{np.percentile(gain, 90):.2f}"
+    )
+    for name, t in tallies.items():
+        errors = np.asarray(t.centroid_mm).reshape(-1, 2)
+        norm = np.linalg.norm(errors, axis=1)
+        if len(norm) == 0:
+            print(f"  {name} centroid: no contact found in any press")
+            continue
+        print(
+            f"  {name} centroid error mm: RMS {np.sqrt(np.mean(norm**2)):.3f}, median"
+            f" {np.median(norm):.3f}, p95 {np.percentile(norm, 95):.3f}, max {norm.max():.3f};"
+            f" mean (along, around) ({errors[:, 0].mean():+.3f}, {errors[:, 1].mean():+.3f});"
+            f" contact found {t.frames - t.missed}/{t.frames}"
+        )
+    sight = np.asarray(tallies["RO"].sight_centroid_mm).reshape(-1, 2)
+    if len(sight):
+        norm = np.linalg.norm(sight, axis=1)
+        print(
+            f"  RO centroid vs the line-of-sight depth's centroid: RMS"
+            f" {np.sqrt(np.mean(norm**2)):.3f} mm, mean (along, around)"
+            f" ({sight[:, 0].mean():+.3f}, {sight[:, 1].mean():+.3f})"
+        )
+
+
+def verdict_line(label: str, values: dict[str, float], target: float, better: str, unit: str):
+    ro, nn = values["RO"], values["NN"]
+    ok = ro <= target if better == "lower" else ro >= target
+    sign = "<=" if better == "lower" else ">="
+    if better == "lower":
+        how = f"{ro / target:.2f}x the limit"
+    else:
+        margin = ro - target
+        how = f"{abs(margin) * 100:.2f} points {'above' if margin >= 0 else 'below'} the target"
+    scale, fmt = (100.0, ".3f") if unit == "%" else (1.0, ".3f" if unit != "um" else ".1f")
+    print(
+        f"  {label:34} RO {ro * scale:{fmt}} {unit}  [NN {nn * scale:{fmt}} {unit}]"
+        f"  target {sign} {target * scale:g} {unit}: {VERDICT[bool(ok)]} ({how})"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--presses", type=int, default=120, help="ball-press frames")
+    parser.add_argument("--roll-frames", type=int, default=16, help="frames per rolling row")
+    parser.add_argument("--no-contact", type=int, default=60, help="no-contact frames")
+    parser.add_argument("--shallow", type=int, default=24, help="shallow diagnostic presses")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--calibration-dir", type=Path, default=None)
+    args = parser.parse_args(argv)
+    if min(args.presses, args.roll_frames) < 1 or min(args.no_contact, args.shallow) < 0:
+        parser.error("--presses and --roll-frames must be >= 1, --no-contact and --shallow >= 0")
+    pinned = pin_to_one_core()
+    start = time.perf_counter()
+    print("Perception accuracy: the full pipeline on simulator ground truth, RO vs NN")
+    for line in machine_facts(pinned):
+        print(line)
+    calibration, how = load_calibration(calibration_root(args.calibration_dir))
+    print(f"  calibration: {how}")
+    truth = Truth(shared_renderer(), TactilePipeline(calibration))
+    perceivers = [
+        Perceiver(name, TactilePipeline(calibration), TrackerStandIn(name, truth.pitch_px))
+        for name in TRACKERS
+    ]
+    table = calibration.reference
+    origin, deviation = table_origin(perceivers[0], truth, np.random.default_rng([args.seed, 1]))
+    ref = reference_truth(table, origin)
+    dev_px = np.abs(deviation) * ref[1]
+    print(
+        f"  reference table: {len(table)} references, step {table.row_step_px:.2f} px, turn"
+        f" {table.rows_per_turn_px:.1f} px (layout {2 * math.pi * truth.rows_per_rad:.1f});"
+        f" origin {math.degrees(origin):.3f} deg from {ORIGIN_FRAMES} frames, their spread"
+        f" p50 {np.median(dev_px):.3f} max {dev_px.max():.3f} px"
+    )
+    print(
+        f"  frames: {args.no_contact} no contact, {args.presses} ball presses"
+        f" {PRESS_RANGE_M[0] * 1e3:g}-{PRESS_RANGE_M[1] * 1e3:g} mm, {args.shallow} shallow,"
+        f" rolling {len(SEQUENCES)} x {len(SPEEDS_PX)} x {args.roll_frames} (+ stress"
+        f" {len(STRESS)} x {len(STRESS_SPEEDS_PX)} x {args.roll_frames}); grid {GRID_SHAPE},"
+        f" ball radius {BALL_RADIUS_M * 1e3:g} mm, NN gate {truth.pitch_px / 2:g} px\n"
+    )
+    sections = {key: {n: IndexTally() for n in TRACKERS} for key in SECTIONS}
+    false_contacts = run_no_contact(
+        perceivers,
+        truth,
+        args.no_contact,
+        np.random.default_rng([args.seed, 2]),
+        sections["no contact"],
+        ref,
+    )
+    presses = run_presses(
+        perceivers,
+        truth,
+        np.linspace(*PRESS_RANGE_M, args.presses),
+        truth.place_ball,
+        np.random.default_rng([args.seed, 3]),
+        sections["ball presses"],
+        ref,
+    )
+    shallow = None
+    if args.shallow:
+        shallow = run_presses(
+            perceivers,
+            truth,
+            np.linspace(*SHALLOW_RANGE_M, args.shallow),
+            calibrated_place(truth),
+            np.random.default_rng([args.seed, 4]),
+            sections["shallow presses"],
+            ref,
+        )
+    rolling = run_rolling(
+        perceivers,
+        truth,
+        SEQUENCES,
+        SPEEDS_PX,
+        args.roll_frames,
+        args.seed,
+        sections["rolling"],
+        ref,
+    )
+    stress = run_rolling(
+        perceivers,
+        truth,
+        STRESS,
+        STRESS_SPEEDS_PX,
+        args.roll_frames,
+        args.seed,
+        sections["rolling, stress"],
+        ref,
+    )
+    index = {n: IndexTally() for n in TRACKERS}
+    for tallies in sections.values():
+        for n in TRACKERS:
+            index[n].merge(tallies[n])
+
+    print("Reference index (exact: the reference nearest the true angle; tie: within 0.1 px)")
+    for name, tallies in [*sections.items(), ("all", index)]:
+        ro, nn = tallies["RO"], tallies["NN"]
+        if ro.frames == 0:
+            continue
+        print(
+            f"  {name:16} {ro.frames:4d} frames  exact RO {ro.rate:7.2%} NN {nn.rate:7.2%}"
+            f"  tie RO {ro.tie / ro.frames:7.2%}  low confidence RO {ro.unreliable}"
+        )
+    if args.no_contact:
+        print(
+            f"  contact reported on the no-contact frames: RO {false_contacts['RO']}"
+            f" NN {false_contacts['NN']} of {args.no_contact}"
+        )
+    print(
+        f"\nBall presses {PRESS_RANGE_M[0] * 1e3:g}-{PRESS_RANGE_M[1] * 1e3:g} mm anywhere on"
+        " the gel: depth in the true contact (gain: least-squares seen / true), centroid"
+    )
+    report_presses(presses, np.linspace(*(1e3 * np.asarray(PRESS_RANGE_M)), 4))
+    if shallow is not None:
+        print(
+            f"\nDiagnostic, not scored: presses {SHALLOW_RANGE_M[0] * 1e3:g}-"
+            f"{SHALLOW_RANGE_M[1] * 1e3:g} mm where the photometric calibration pressed"
+            f" (along {CALIB_BALL_ALONG_RANGE_M[1] * 1e3:g} mm and around"
+            f" {CALIB_BALL_HEIGHT_RANGE_M[1] * 1e3:g} mm of the patch centre)"
+        )
+        report_presses(shallow, np.linspace(*(1e3 * np.asarray(SHALLOW_RANGE_M)), 3))
+    print("\nMarkers on the rolling sequences (tracked against the looked-up reference)")
+    overall = report_markers(rolling)
+    print("\nStress, beyond the target conditions (not scored)")
+    report_markers(stress)
+
+    print("\nTargets")
+    verdict_line(
+        "reference index exact", {n: index[n].rate for n in TRACKERS}, TARGET_EXACT, "higher", "%"
+    )
+    verdict_line(
+        "depth RMSE in contact, 0.5-1.5 mm",
+        {n: presses[n].depth_rmse_um() for n in TRACKERS},
+        TARGET_DEPTH_UM,
+        "lower",
+        "um",
+    )
+    centroid = {}
+    for n in TRACKERS:
+        norm = np.linalg.norm(np.asarray(presses[n].centroid_mm).reshape(-1, 2), axis=1)
+        centroid[n] = float(np.sqrt(np.mean(norm**2))) if len(norm) else math.inf
+    verdict_line("contact centroid error (RMS)", centroid, TARGET_CENTROID_MM, "lower", "mm")
+    verdict_line(
+        "marker mismatch, rolling",
+        {n: overall[n].mismatch for n in TRACKERS},
+        TARGET_MISMATCH,
+        "lower",
+        "%",
+    )
+    verdict_line(
+        "displacement error (RMSE, right)",
+        {n: overall[n].rmse("right") for n in TRACKERS},
+        TARGET_DISPLACEMENT_PX,
+        "lower",
+        "px",
+    )
+    print(f"  ({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        sys.exit(130)
+    except Exception:  # report any failure and exit 1
+        traceback.print_exc()
+        sys.exit(1)
