@@ -71,6 +71,7 @@ NEIGHBOUR_RADIUS_PER_SPACING = 1.3  # 4-neighbours of a square grid, not the dia
 PRIORS = ("affine", "translation", "none")
 
 _MIN_LIT = 0.03  # local brightness below this share of the brightest: not lit gel
+_HALF_SIZE_BACKGROUNDS = 4  # images this many closings across get B at half resolution
 _DENSE_DRAW_ABOVE = 0.1  # markers this likely to differ from the mode are drawn densely
 _MAX_CONFLICT_ROUNDS = 32
 _PRIOR_SUBSET = 64  # reference markers the motion prior is fitted to
@@ -170,36 +171,35 @@ def detect(
         if mask.shape != (height, width):
             raise ValueError(f"mask shape {mask.shape} does not match image {(height, width)}")
 
-    if image.ndim == 3:
-        gray = cv2.add(image[..., 0], image[..., 1], dtype=cv2.CV_32F)
-        gray = cv2.add(gray, image[..., 2].astype(np.float32), dtype=cv2.CV_32F)
-    else:
-        gray = image.astype(np.float32)
+    gray = _summed_channels(image)
     darkness = _darkness(gray, int(background_px))
     binary = darkness > darkness_threshold
     if mask is not None:
         binary &= mask
+    # 16-bit labels when they cannot run out (8-connected blobs are at least 2 px apart)
+    small = ((height + 1) // 2) * ((width + 1) // 2) < np.iinfo(np.uint16).max
     n_labels, labels, stats, _ = cv2.connectedComponentsWithStats(
-        binary.view(np.uint8), connectivity=8, ltype=cv2.CV_32S
+        binary.view(np.uint8), connectivity=8, ltype=cv2.CV_16U if small else cv2.CV_32S
     )
     left, top = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
     box_w, box_h = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
     area = stats[:, cv2.CC_STAT_AREA]
     keep = (area >= min_area_px) & (area <= max_area_px) & (area >= min_fill * box_w * box_h)
+    pixel = np.flatnonzero(binary)
+    label = labels.ravel()[pixel]
     if reject_border:
         keep &= (left > 0) & (top > 0) & (left + box_w < width) & (top + box_h < height)
-        if mask is not None:  # and those the mask cuts
-            rim = mask & ~cv2.erode(mask.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
-            keep[labels[rim & binary]] = False
+        if mask is not None:  # and those the mask cuts (pixels on its rim)
+            inner = cv2.erode(mask.view(np.uint8), np.ones((3, 3), np.uint8))
+            keep[label[inner.ravel()[pixel] == 0]] = False
     keep[0] = False  # the background
     if not keep.any():
         return np.zeros((0, 2))
 
     # Shape: the blob's second moments.
-    pixel = np.flatnonzero(binary)
-    label = labels.ravel()[pixel]
-    row, col = np.divmod(pixel, width)
-    row, col = row.astype(np.float64), col.astype(np.float64)
+    row = pixel // width
+    col = (pixel - row * width).astype(np.float64)
+    row = row.astype(np.float64)
     count = np.maximum(area, 1).astype(np.float64)
     mean_x = np.bincount(label, col, n_labels) / count
     mean_y = np.bincount(label, row, n_labels) / count
@@ -213,13 +213,16 @@ def detect(
     if not keep.any():
         return np.zeros((0, 2))
 
-    # Centre: darkness-weighted over the kept blobs grown by one pixel.
-    renumber = np.where(keep, np.arange(n_labels), 0).astype(np.float32)
-    grown = cv2.dilate(renumber[labels], np.ones((3, 3), np.uint8)).ravel()
-    pixel = np.flatnonzero(grown)
+    # Centre: darkness-weighted over the kept blobs grown by one pixel (where two grown
+    # blobs meet, the later label takes the pixel).
+    kept_labels = np.zeros(labels.shape, np.uint16 if small else np.float32)
+    kept_labels.ravel()[pixel] = np.where(keep[label], label, 0)
+    grown = cv2.dilate(kept_labels, np.ones((3, 3), np.uint8)).ravel()
+    pixel = np.flatnonzero(grown != 0)
     label = grown[pixel].astype(np.int64)
     weight = np.clip(darkness.ravel()[pixel], 0.0, 1.0).astype(np.float64)
-    row, col = np.divmod(pixel, width)
+    row = pixel // width
+    col = pixel - row * width
     total = np.bincount(label, weight, n_labels)
     centre_x = np.bincount(label, weight * col, n_labels)
     centre_y = np.bincount(label, weight * row, n_labels)
@@ -227,17 +230,58 @@ def detect(
     return np.column_stack([centre_x[kept] / total[kept], centre_y[kept] / total[kept]])
 
 
+def _summed_channels(image: np.ndarray) -> np.ndarray:
+    """The channels' sum (or the gray image) as float32."""
+    if image.ndim == 2:
+        return image.astype(np.float32)
+    if image.dtype == np.uint8:  # sums of small integers: exact whatever the order
+        first, second, third = cv2.split(image)
+        return cv2.add(cv2.add(first, second, dtype=cv2.CV_32F), third, dtype=cv2.CV_32F)
+    gray = cv2.add(image[..., 0], image[..., 1], dtype=cv2.CV_32F)
+    return cv2.add(gray, image[..., 2].astype(np.float32), dtype=cv2.CV_32F)
+
+
 def _darkness(gray: np.ndarray, background_px: int) -> np.ndarray:
-    """1 - I / B with B the closing of the lightly smoothed image (markers filled in)."""
-    kernel = np.ones((background_px, background_px), np.uint8)  # square: separable, fast
-    smooth = cv2.GaussianBlur(gray, (0, 0), 1.0)
-    background = cv2.morphologyEx(smooth, cv2.MORPH_CLOSE, kernel)
-    background = cv2.GaussianBlur(background, (0, 0), background_px / 6)
-    lit = background > _MIN_LIT * float(background.max())
-    darkness = np.zeros_like(gray)
-    np.divide(gray, background, out=darkness, where=lit)
-    np.subtract(1.0, darkness, out=darkness, where=lit)
+    """1 - I / B with B the closing of the lightly smoothed image (markers filled in),
+    blurred; 0 where B is unlit.
+
+    B is smooth on the scale of a marker, so on images much larger than the closing it is
+    worked out at half resolution (2 x 2 means, the closing and blur halved) and brought
+    back bilinearly: marker centres move by ~0.002 px (median; under 0.1 px), at a
+    quarter of the cost.
+    """
+    height, width = gray.shape
+    if min(height, width) >= _HALF_SIZE_BACKGROUNDS * background_px:
+        background = _half_resolution_background(gray, background_px)
+    else:
+        kernel = np.ones((background_px, background_px), np.uint8)  # square: separable
+        smooth = cv2.GaussianBlur(gray, (0, 0), 1.0)
+        background = cv2.morphologyEx(smooth, cv2.MORPH_CLOSE, kernel)
+        background = cv2.GaussianBlur(background, (0, 0), background_px / 6)
+    unlit = cv2.compare(background, _MIN_LIT * float(background.max()), cv2.CMP_LE)
+    darkness = cv2.subtract(1.0, cv2.divide(gray, background))
+    darkness[unlit.view(bool)] = 0.0
     return darkness
+
+
+def _half_resolution_background(gray: np.ndarray, background_px: int) -> np.ndarray:
+    """`_darkness`'s B from the image's 2 x 2 means (an odd last row or column repeats the
+    one before it)."""
+    height, width = gray.shape
+    even = (height - height % 2, width - width % 2)
+    small = cv2.resize(
+        gray[: even[0], : even[1]], (even[1] // 2, even[0] // 2), interpolation=cv2.INTER_AREA
+    )
+    small = cv2.GaussianBlur(small, (0, 0), 0.5)
+    size = background_px // 2 | 1
+    small = cv2.morphologyEx(small, cv2.MORPH_CLOSE, np.ones((size, size), np.uint8))
+    small = cv2.GaussianBlur(small, (0, 0), background_px / 12)
+    background = cv2.resize(small, (even[1], even[0]), interpolation=cv2.INTER_LINEAR)
+    if even != (height, width):
+        background = cv2.copyMakeBorder(
+            background, 0, height - even[0], 0, width - even[1], cv2.BORDER_REPLICATE
+        )
+    return background
 
 
 # --------------------------------------------------------------------------- tracking

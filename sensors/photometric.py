@@ -44,6 +44,18 @@ COLOUR_UNIT = 64.0  # colour levels per feature unit before standardisation
 MIN_CONTACT_AREA_PX = 20
 CONTACT_THRESHOLD_FLOOR = 8.0  # colour levels; never threshold below the noise of a good camera
 POISSON_MARGIN_PX = 16  # integration window beyond the contact's bounding box
+# The cheap contact test (`PhotometricModel._candidate_boxes`): next to marker dots, where
+# the fill's effect is only estimated, it thresholds at this share of `contact_threshold`;
+# dots are looked for with this lower contrast than MARKER_CONTRAST (a superset of them).
+_CANDIDATE_RATIO = 0.9
+_CANDIDATE_CONTRAST = 0.2
+_CANDIDATE_AVERAGE_PX = 13  # the box the change next to dots is averaged over
+_CANDIDATE_GROW_PX = 12  # a candidate's box is grown this much to be sure it holds its region
+_LARGE_CANDIDATE_PX = 256  # a candidate box this large is likely a contact
+_CONTACT_SLACK_PX = 4  # how far past a large candidate's box its contact is allowed for
+_SPARSE_FILL_COST = 2  # pixels left x box area under 1/this of the image's: fill them alone
+_CLOSING_REACH_PX = 2  # `_solid_regions`' closing (a 5 px disc) dilates, then erodes, this far
+_SMOOTHING_REACH_PX = 2  # and the 5 px box the colour change is smoothed with
 _MODEL_KEYS = (
     "image_shape",
     "mm_per_px",
@@ -108,13 +120,7 @@ def marker_mask(image: np.ndarray, marker_size_px: int = DEFAULT_MARKER_SIZE_PX)
 
     Returns an (H, W) bool mask, grown by `MARKER_GROW_PX` to cover the dots' blurred edges.
     """
-    colour = _as_image(image, "image")
-    grey = (colour[..., 0] + colour[..., 1] + colour[..., 2]) / 3.0
-    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (marker_size_px, marker_size_px))
-    surroundings = cv2.morphologyEx(grey, cv2.MORPH_CLOSE, kernel)
-    dark = (surroundings - grey) > MARKER_CONTRAST * np.maximum(surroundings, 1e-6)
-    grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * MARKER_GROW_PX + 1,) * 2)
-    return cv2.dilate(dark.astype(np.uint8), grow).astype(bool)
+    return _marker_mask(_as_image(image, "image"), marker_size_px)
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,8 +141,8 @@ class PhotometricModel:
         Raises:
             ValueError: for images of the wrong shape or type.
         """
-        frame_f, background_f = self._check_pair(frame, background)
-        return self._contact(_fill_markers(frame_f, self.marker_size_px), background_f)
+        frame, background = self._check_pair(frame, background)
+        return self._threshold_contact(frame, background).mask
 
     def gradients(
         self,
@@ -155,7 +161,12 @@ class PhotometricModel:
         Raises:
             ValueError: for images of the wrong shape or type, or a mask of the wrong shape.
         """
-        slope_x, slope_y, _ = self._gradients(frame, background, contact_mask)
+        slopes = self._slopes(frame, background, contact_mask)
+        slope_x = np.zeros(self.image_shape)
+        slope_y = np.zeros(self.image_shape)
+        if slopes.values is not None:
+            slope_x[slopes.window][slopes.inside] = slopes.values[:, 0]
+            slope_y[slopes.window][slopes.inside] = slopes.values[:, 1]
         return slope_x, slope_y
 
     def depth(
@@ -174,16 +185,7 @@ class PhotometricModel:
         Raises:
             ValueError: as `gradients`.
         """
-        slope_x, slope_y, contact = self._gradients(frame, background, contact_mask)
-        depth_mm = np.zeros(self.image_shape)
-        if not contact.any():
-            return depth_mm
-        rows, cols = _bounds(contact)
-        window = _window(rows, cols, POISSON_MARGIN_PX, self.image_shape)
-        depth_mm[window] = integrate(
-            slope_x[window] * self.mm_per_px, slope_y[window] * self.mm_per_px
-        )
-        return depth_mm
+        return self._depth(frame, background, contact_mask)[0]
 
     def save(self, path: str | Path) -> Path:
         """Write the model to an .npz file (suffix added if missing); returns the path."""
@@ -249,36 +251,50 @@ class PhotometricModel:
         return model
 
     def _check_pair(self, frame, background) -> tuple[np.ndarray, np.ndarray]:
-        """Both images as float32, checked; the background with its markers filled."""
-        frame_f = _as_image(frame, "frame")
-        background = np.asarray(background)
-        for name, image in (("frame", frame_f), ("background", background)):
+        """Both images checked (shape, type, finite values), as given: uint8 or float."""
+        frame = _checked_image(frame, "frame")
+        background = _checked_image(background, "background")
+        for name, image in (("frame", frame), ("background", background)):
             if image.shape[:2] != self.image_shape:
                 raise ValueError(
                     f"{name} is {image.shape[0]}x{image.shape[1]} px (rows x cols) but the model"
                     f" was calibrated on {self.image_shape[0]}x{self.image_shape[1]} px images"
                 )
-        cached = self._background_cache.get("raw")
-        if (
-            cached is None
-            or cached.dtype != background.dtype
-            or not np.array_equal(cached, background)
-        ):
-            background_f = _as_image(background, "background")
-            self._background_cache["raw"] = np.array(background, copy=True)
-            self._background_cache["filled"] = _fill_markers(background_f, self.marker_size_px)
-        return frame_f, self._background_cache["filled"]
+        return frame, background
 
-    def _contact(self, frame_f: np.ndarray, background_f: np.ndarray) -> np.ndarray:
-        change = _box(_largest_channel(np.abs(frame_f - background_f)), 5)
-        return _solid_regions(change > self.contact_threshold)
+    def _depth(
+        self, frame, background, contact_mask
+    ) -> tuple[np.ndarray, tuple[slice, slice] | None]:
+        """`depth`, and the window outside which it is 0 (None if there is no contact)."""
+        slopes = self._slopes(frame, background, contact_mask)
+        depth_mm = np.zeros(self.image_shape)
+        if slopes.values is None:
+            return depth_mm, None
+        rows, cols = np.nonzero(slopes.inside)
+        rows += slopes.window[0].start
+        cols += slopes.window[1].start
+        window = _window(rows, cols, POISSON_MARGIN_PX, self.image_shape)
+        shape = (window[0].stop - window[0].start, window[1].stop - window[1].start)
+        slope_x, slope_y = np.zeros(shape), np.zeros(shape)
+        at = (rows - window[0].start, cols - window[1].start)
+        slope_x[at] = slopes.values[:, 0]
+        slope_y[at] = slopes.values[:, 1]
+        depth_mm[window] = integrate(slope_x * self.mm_per_px, slope_y * self.mm_per_px)
+        return depth_mm, window
 
-    def _gradients(self, frame, background, contact_mask):
-        frame_f, background_f = self._check_pair(frame, background)
-        filled = contact_mask is None
-        if filled:
-            frame_f = _fill_markers(frame_f, self.marker_size_px)
-            contact = self._contact(frame_f, background_f)
+    def _slopes(self, frame, background, contact_mask) -> _Slopes:
+        """The network's slopes on the contact, and where they are."""
+        frame, background = self._check_pair(frame, background)
+        margin = max(self.box_widths_px)
+        if contact_mask is None:
+            found = self._threshold_contact(frame, background)
+            contact = found.mask
+            if found.crop is None:
+                return _Slopes(contact, None, None, None)
+            rows, cols = _bounds(contact)
+            window = _window(rows, cols, margin, self.image_shape)
+            inner = _inner(window, found.crop)
+            frame_window, background_window = found.frame[inner], found.background[inner]
         else:
             contact = np.asarray(contact_mask)
             if contact.shape != self.image_shape:
@@ -287,28 +303,166 @@ class PhotometricModel:
                     f" {self.image_shape}"
                 )
             contact = contact.astype(bool)
-        slope_x = np.zeros(self.image_shape)
-        slope_y = np.zeros(self.image_shape)
-        if not contact.any():
-            return slope_x, slope_y, contact
-        rows, cols = _bounds(contact)
-        window = _window(rows, cols, max(self.box_widths_px), self.image_shape)
-        frame_window = frame_f[window]
-        if not filled:
-            frame_window = _fill_markers(frame_window, self.marker_size_px)
+            if not contact.any():
+                return _Slopes(contact, None, None, None)
+            rows, cols = _bounds(contact)
+            window = _window(rows, cols, margin, self.image_shape)
+            # the frame's markers filled within the window, the background's as on the whole
+            frame_window = _fill_markers(frame[window], self.marker_size_px)
+            background_window = self._filled_part(background, window, cache=True)
         inside = contact[window]
         features = _features(
             frame_window,
-            background_f[window],
+            background_window,
             inside,
             window,
             self.image_shape,
             self.box_widths_px,
         )
-        slopes = _forward(self.weights, features)
-        slope_x[window][inside] = slopes[:, 0]
-        slope_y[window][inside] = slopes[:, 1]
-        return slope_x, slope_y, contact
+        return _Slopes(contact, window, inside, _forward(self.weights, features))
+
+    def _filled_part(
+        self, image: np.ndarray, window: tuple[slice, slice], cache: bool = False
+    ) -> np.ndarray:
+        """`_fill_markers` of the whole image, on `window` only (filled on a crop that
+        holds everything that reaches the window; a background's through the cache)."""
+        crop = _grown(window, _fill_reach_px(self.marker_size_px), self.image_shape)
+        if cache:
+            return self._filled_background(image, crop)[_inner(window, crop)]
+        return _fill_markers(image[crop], self.marker_size_px)[_inner(window, crop)]
+
+    def _filled_background(self, background: np.ndarray, crop: tuple[slice, slice]) -> np.ndarray:
+        """`_fill_markers(background[crop])`, or the part of the last filled background crop
+        that holds `crop` if the background there has not changed (a roller at rest keeps
+        its reference): the same values where either is exact, `_fill_reach_px` inside."""
+        last = self._background_cache.get("last")
+        if last is not None:
+            last_crop, last_part, last_filled = last
+            if _holds(last_crop, crop) and np.array_equal(background[last_crop], last_part):
+                return last_filled[_inner(crop, last_crop)]
+        part = background[crop]
+        filled = _fill_markers(part, self.marker_size_px)
+        self._background_cache["last"] = (crop, np.array(part, copy=True), filled)
+        return filled
+
+    def _threshold_contact(self, frame, background) -> _Contact:
+        """The colour-threshold contact: the solid regions where the largest channel of
+        |frame - background|, both with their markers filled, smoothed over 5 px, exceeds
+        `contact_threshold`.
+
+        Worked out only round the candidates of `_candidate_boxes` (a cheap test that finds
+        every such region and some more): both images are filled on a crop round each group
+        of them, wide enough for the fill there to be the whole image's, and the change is
+        thresholded inside the candidates' boxes (a region outside them is not solid). A
+        large candidate, likely a contact, gets a crop wide enough for `_features` too.
+        """
+        fill_reach = _fill_reach_px(self.marker_size_px)
+        margin = max(self.box_widths_px)
+        reach = _CANDIDATE_GROW_PX + _SMOOTHING_REACH_PX + fill_reach  # round a candidate
+        # and for `_features` round the contact in it (most reach a few px past the box)
+        wide = max(reach, _CONTACT_SLACK_PX + margin + fill_reach)
+        mask = np.zeros(self.image_shape, bool)
+        crops = []
+        boxes = self._candidate_boxes(frame, background)
+        for box, large in _merged(boxes, wide):
+            crop = _grown(box, wide if large else reach, self.image_shape)
+            frame_f = _fill_markers(frame[crop], self.marker_size_px)
+            background_f = self._filled_background(background, crop)
+            zone = _grown(box, _CANDIDATE_GROW_PX, self.image_shape)
+            # what the smoothing and the closing of the change in the zone look at
+            around = _SMOOTHING_REACH_PX + 2 * _CLOSING_REACH_PX
+            seen = _inner(_grown(zone, around, self.image_shape), crop)
+            change = _box(_largest_channel(cv2.absdiff(frame_f[seen], background_f[seen])), 5)
+            inner = _inner(_inner(zone, crop), seen)
+            above = np.zeros(change.shape, bool)
+            above[inner] = change[inner] > self.contact_threshold
+            found = _solid_regions(above)
+            if found.any():
+                mask[crop][seen] |= found
+                crops.append((crop, frame_f, background_f))
+        if not crops:
+            return _Contact(mask, None, None, None)
+        rows, cols = _bounds(mask)
+        needed = _window(rows, cols, margin + fill_reach, self.image_shape)
+        for crop, frame_f, background_f in crops:
+            if _holds(crop, needed):
+                return _Contact(mask, crop, frame_f, background_f)
+        window = _window(rows, cols, margin, self.image_shape)
+        frame_f = self._filled_part(frame, window)
+        return _Contact(mask, window, frame_f, self._filled_part(background, window, cache=True))
+
+    def _candidate_boxes(self, frame, background) -> list[tuple[tuple[slice, slice], bool]]:
+        """Boxes that hold every region `_threshold_contact` can find, each with whether it
+        is large; from the raw images, without filling their markers.
+
+        Away from the marker dots of either image the fill changes neither, so there the
+        smoothed change is the exact one, held to the same threshold. On and next to the
+        dots (`_marker_superset`, a superset of both images' marker masks), the filled
+        change is estimated by the change averaged over the gel pixels of a box round them
+        (in a large dot's core, the largest such estimate round it), and held to
+        `_CANDIDATE_RATIO` of the threshold. The regions are then closed as
+        `_solid_regions` closes them, and kept if their box could hold one it keeps.
+        """
+        if frame.dtype != np.uint8 or background.dtype != np.uint8:
+            frame, background = _to_float(frame), _to_float(background)
+        change = _largest_channel(cv2.absdiff(frame, background))
+        # where the images differ at all (the pipeline's agree outside the gel region)
+        col, row, width, height = cv2.boundingRect(
+            change if change.dtype == np.uint8 else cv2.compare(change, 0.0, cv2.CMP_GT)
+        )
+        if width == 0:
+            return []
+        extent = _grown(
+            (slice(row, row + height), slice(col, col + width)),
+            self.marker_size_px + _CANDIDATE_AVERAGE_PX,
+            self.image_shape,
+        )
+        change = change[extent]
+        spots = _marker_superset(cv2.min(frame[extent], background[extent]), self.marker_size_px)
+        off = cv2.bitwise_not(spots)
+        weight = _box_of(off, _CANDIDATE_AVERAGE_PX)
+        total = _box_of(cv2.copyTo(change, off), _CANDIDATE_AVERAGE_PX)
+        estimate = change.copy()
+        depth = cv2.CV_8U if change.dtype == np.uint8 else cv2.CV_32F
+        cv2.copyTo(cv2.divide(total, weight, scale=255.0, dtype=depth), spots, estimate)
+        core = cv2.bitwise_and(spots, cv2.compare(weight, 0.0, cv2.CMP_LE))
+        col, row, width, height = cv2.boundingRect(core)
+        if width:  # no gel pixel in the box: the largest estimate round
+            reach = _CANDIDATE_AVERAGE_PX // 2
+            part = _grown((slice(row, row + height), slice(col, col + width)), reach, core.shape)
+            kernel = np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)
+            around = cv2.dilate(cv2.copyTo(estimate[part], cv2.bitwise_not(core[part])), kernel)
+            estimate[part] = cv2.copyTo(around, core[part], estimate[part].copy())
+        smooth = _box_of(estimate, 5)
+        above = cv2.compare(smooth, self.contact_threshold, cv2.CMP_GT)
+        near = cv2.dilate(spots, np.ones((5, 5), np.uint8))
+        weak = cv2.compare(smooth, _CANDIDATE_RATIO * self.contact_threshold, cv2.CMP_GT)
+        cv2.bitwise_or(above, cv2.bitwise_and(near, weak), dst=above)
+        closed = cv2.morphologyEx(above, cv2.MORPH_CLOSE, _disc(5))
+        contours, _ = cv2.findContours(closed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        boxes = []
+        for contour in contours:
+            col, row, width, height = cv2.boundingRect(contour)
+            if width * height >= MIN_CONTACT_AREA_PX:
+                row += extent[0].start
+                col += extent[1].start
+                box = (slice(row, row + height), slice(col, col + width))
+                boxes.append((box, width * height >= _LARGE_CANDIDATE_PX))
+        return boxes
+
+
+class _Slopes(NamedTuple):
+    mask: np.ndarray  # (H, W) bool, the contact
+    window: tuple[slice, slice] | None  # the features' window round it (None: no contact)
+    inside: np.ndarray | None  # mask[window]
+    values: np.ndarray | None  # (n, 2) float32 slopes of the inside pixels, in raster order
+
+
+class _Contact(NamedTuple):
+    mask: np.ndarray  # (H, W) bool
+    crop: tuple[slice, slice] | None  # where the filled images are (None: no contact)
+    frame: np.ndarray | None  # float32, the frame on `crop`, its markers filled
+    background: np.ndarray | None  # the background, likewise
 
 
 def calibrate(
@@ -408,41 +562,101 @@ def calibrate(
 
 
 def _features(frame_f, background_f, inside, window, image_shape, box_widths_px) -> np.ndarray:
-    """Features of the `inside` pixels of an image window (markers filled), (n, n_f) float32."""
+    """Features of the `inside` pixels of an image window (markers filled), (n, n_f) float32.
+
+    The neighbourhood averages (two passes of a box over the window, reflected at its
+    edges) are worked out only as far round the inside pixels as they reach.
+    """
     difference = (frame_f - background_f) * (1.0 / COLOUR_UNIT)
-    averages = [_box(_box(difference, width), width) for width in box_widths_px]
-    stack = cv2.merge([difference, *averages, background_f * (1.0 / COLOUR_UNIT)])
-    n_colour = stack.shape[2]
-    pixels = np.flatnonzero(inside)
-    rows, cols = np.divmod(pixels, inside.shape[1])
-    features = np.empty((len(pixels), n_colour + 2), dtype=np.float32)
-    features[:, :n_colour] = stack.reshape(-1, n_colour)[pixels]
+    rows, cols = np.nonzero(inside)
+    span = (np.array([rows.min(), rows.max()]), np.array([cols.min(), cols.max()]))
+    parts = [difference[rows, cols]]
+    for width in box_widths_px:
+        reach = width // 2
+        outer = _window(*span, 2 * reach, inside.shape)
+        inner = _window(*span, reach, inside.shape)
+        once = _box(difference[outer], width)
+        twice = _box(once[_inner(inner, outer)], width)
+        parts.append(twice[rows - inner[0].start, cols - inner[1].start])
+    parts.append(background_f[rows, cols] * (1.0 / COLOUR_UNIT))
+    n_colour = 3 * len(parts)
+    features = np.empty((len(rows), n_colour + 2), dtype=np.float32)
+    features[:, :n_colour] = np.concatenate(parts, axis=1)
     features[:, n_colour] = 2.0 * (cols + window[1].start) / max(image_shape[1] - 1, 1) - 1.0
     features[:, n_colour + 1] = 2.0 * (rows + window[0].start) / max(image_shape[0] - 1, 1) - 1.0
     return features
 
 
-def _fill_markers(image_f: np.ndarray, marker_size_px: int) -> np.ndarray:
-    """The image with marker dots replaced by the mean of the nearest gel around them.
+def _fill_markers(image: np.ndarray, marker_size_px: int) -> np.ndarray:
+    """The image (uint8 or float32) with marker dots replaced by the mean of the nearest gel
+    around them, as float32.
 
     Normalised box averages of the valid pixels, from 3 px wide up to twice the marker size:
-    each marker pixel takes the smallest average that reaches a valid pixel.
+    each marker pixel takes the smallest average that reaches a valid pixel. (The last few
+    pixels' boxes are summed on their own: the same sums.)
     """
-    markers = marker_mask(image_f, marker_size_px)
+    if image.dtype != np.uint8:
+        image = _to_float(image)
+    markers = _marker_mask(image, marker_size_px)
+    image_f = _to_float(image)
     if not markers.any():
         return image_f
-    valid = (~markers).astype(np.float32)
-    valid_colour = image_f * valid[..., None]
+    valid_u8 = (~markers).view(np.uint8)
+    valid = valid_u8.astype(np.float32)
+    valid_colour = cv2.copyTo(image_f, valid_u8)  # zero on the markers
     filled = image_f.copy()
-    missing = markers
-    width = 3
-    while missing.any() and width <= 2 * marker_size_px + 1:
+    missing = markers.view(np.uint8).copy()
+    widths = _fill_widths(marker_size_px)
+    for k, width in enumerate(widths):
+        left = cv2.countNonZero(missing)
+        if left == 0:
+            break
+        if left * width * width * _SPARSE_FILL_COST < missing.size:
+            _fill_sparse(filled, valid, valid_colour, missing, widths[k:])
+            break
         weight = _box(valid, width)
-        reached = missing & (weight > 1e-3)
-        filled[reached] = _box(valid_colour, width)[reached] / weight[reached][:, None]
-        missing = missing & ~reached
-        width = 2 * width + 1
+        reached = cv2.bitwise_and(missing, (weight > 1e-3).view(np.uint8))
+        if cv2.countNonZero(reached) == 0:
+            continue
+        mean = _box(valid_colour, width)
+        with np.errstate(divide="ignore", invalid="ignore"):  # where not reached
+            np.divide(mean, cv2.merge((weight, weight, weight)), out=mean)
+        cv2.copyTo(mean, reached, filled)
+        cv2.subtract(missing, reached, dst=missing)
     return filled
+
+
+def _fill_sparse(filled, valid, valid_colour, missing, widths) -> None:
+    """`_fill_markers`' remaining widths at its few `missing` pixels, into `filled`: each
+    box summed from the reflected image round the pixel (in float64, so that the sums are
+    the box filter's) and scaled as `_box` scales it."""
+    points = cv2.findNonZero(missing).reshape(-1, 2)
+    cols, rows = points[:, 0], points[:, 1]
+    height, width = missing.shape
+    flat_valid, flat_colour = valid.reshape(-1), valid_colour.reshape(-1)
+    for size in widths:
+        offsets = np.arange(size) - size // 2
+        box_rows = _reflected(rows[:, None] + offsets, height)
+        box_cols = _reflected(cols[:, None] + offsets, width)
+        index = (box_rows[:, :, None] * width + box_cols[:, None, :]).reshape(len(rows), -1)
+        scale = 1.0 / (size * size)
+        weight = (flat_valid[index].sum(axis=1, dtype=np.float64) * scale).astype(np.float32)
+        reached = weight > 1e-3
+        index = index[reached] * 3
+        total = np.stack(
+            [flat_colour[index + c].sum(axis=1, dtype=np.float64) for c in range(3)], axis=1
+        )
+        mean = (total * scale).astype(np.float32)
+        filled[rows[reached], cols[reached]] = mean / weight[reached, None]
+        rows, cols = rows[~reached], cols[~reached]
+        if len(rows) == 0:
+            break
+
+
+def _reflected(index: np.ndarray, size: int) -> np.ndarray:
+    """Indices beyond 0..size-1 reflected as cv2.BORDER_REFLECT reflects them (fedcba|abc)."""
+    index = np.mod(index, 2 * size)
+    return np.where(index < size, index, 2 * size - 1 - index)
 
 
 def _solid_regions(mask: np.ndarray) -> np.ndarray:
@@ -476,7 +690,8 @@ def _window(rows, cols, margin_px, image_shape) -> tuple[slice, slice]:
 
 
 def _largest_channel(image: np.ndarray) -> np.ndarray:
-    return np.maximum(np.maximum(image[..., 0], image[..., 1]), image[..., 2])
+    channels = cv2.split(image)
+    return cv2.max(cv2.max(channels[0], channels[1]), channels[2])
 
 
 def _box(image: np.ndarray, width: int) -> np.ndarray:
@@ -488,8 +703,8 @@ def _disc(diameter_px: float) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
 
 
-def _as_image(image: np.ndarray, name: str) -> np.ndarray:
-    """An (H, W, 3) colour image as float32, checked."""
+def _checked_image(image: np.ndarray, name: str) -> np.ndarray:
+    """An (H, W, 3) colour image, uint8 or float, checked; as given."""
     array = np.asarray(image)
     if array.ndim != 3 or array.shape[2] != 3 or min(array.shape[:2]) < 3:
         raise ValueError(f"{name} must be an (H, W, 3) colour image, got shape {array.shape}")
@@ -497,7 +712,127 @@ def _as_image(image: np.ndarray, name: str) -> np.ndarray:
         raise ValueError(f"{name} must be uint8 or float (0-255 scale), got dtype {array.dtype}")
     if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
         raise ValueError(f"{name} has non-finite values")
-    return array.astype(np.float32, copy=False)
+    return array
+
+
+def _as_image(image: np.ndarray, name: str) -> np.ndarray:
+    """An (H, W, 3) colour image as float32, checked."""
+    return _to_float(_checked_image(image, name))
+
+
+def _to_float(image: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(image, dtype=np.float32)
+
+
+def _marker_mask(colour: np.ndarray, marker_size_px: int) -> np.ndarray:
+    """`marker_mask` of a checked (H, W, 3) image, uint8 or float32."""
+    channels = cv2.split(colour)
+    kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (marker_size_px, marker_size_px))
+    if colour.dtype == np.uint8:
+        # the channel sum is exact in 16 bits, and x -> float32(x / 3) keeps the order, so
+        # the closing can come before the division
+        total = cv2.add(
+            cv2.add(channels[0], channels[1], dtype=cv2.CV_16U), channels[2], dtype=cv2.CV_16U
+        )
+        surroundings = cv2.morphologyEx(total, cv2.MORPH_CLOSE, kernel).astype(np.float32)
+        np.divide(surroundings, np.float32(3.0), out=surroundings)
+        grey = total.astype(np.float32)
+    else:
+        grey = cv2.add(cv2.add(channels[0], channels[1]), channels[2])
+        surroundings = None
+    np.divide(grey, np.float32(3.0), out=grey)
+    if surroundings is None:
+        surroundings = cv2.morphologyEx(grey, cv2.MORPH_CLOSE, kernel)
+    darkness = np.subtract(surroundings, grey, out=grey)
+    np.maximum(surroundings, np.float32(1e-6), out=surroundings)
+    np.multiply(surroundings, np.float32(MARKER_CONTRAST), out=surroundings)
+    dark = np.greater(darkness, surroundings).view(np.uint8)
+    grow = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * MARKER_GROW_PX + 1,) * 2)
+    return cv2.dilate(dark, grow).view(bool)
+
+
+def _marker_superset(image: np.ndarray, marker_size_px: int) -> np.ndarray:
+    """(H, W) uint8, 255 on and round every pixel `marker_mask` could mark and some more:
+    dark against the closing by `_CANDIDATE_CONTRAST` in one channel (ink darkens every
+    channel alike), grown by a square."""
+    channel = cv2.extractChannel(image, 1)
+    kernel = np.ones((marker_size_px, marker_size_px), np.uint8)
+    surroundings = cv2.morphologyEx(channel, cv2.MORPH_CLOSE, kernel)
+    if channel.dtype == np.uint8:
+        scaled = cv2.convertScaleAbs(surroundings, alpha=1.0 - _CANDIDATE_CONTRAST)
+    else:
+        scaled = surroundings * np.float32(1.0 - _CANDIDATE_CONTRAST)
+    size = 2 * MARKER_GROW_PX + 1
+    return cv2.dilate(cv2.compare(channel, scaled, cv2.CMP_LT), np.ones((size, size), np.uint8))
+
+
+def _merged(boxes, margin_px: int) -> list[tuple[tuple[slice, slice], bool]]:
+    """Boxes (with their large flags) merged while they come within `margin_px` of each
+    other: one crop each."""
+    boxes = list(boxes)
+    merged = True
+    while merged and len(boxes) > 1:
+        merged = False
+        for i in range(len(boxes)):
+            for j in range(i + 1, len(boxes)):
+                (a, large_a), (b, large_b) = boxes[i], boxes[j]
+                if all(
+                    p.start - margin_px < q.stop + margin_px
+                    and q.start - margin_px < p.stop + margin_px
+                    for p, q in zip(a, b, strict=True)
+                ):
+                    union = tuple(
+                        slice(min(p.start, q.start), max(p.stop, q.stop))
+                        for p, q in zip(a, b, strict=True)
+                    )
+                    boxes[i] = (union, large_a or large_b)
+                    del boxes[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return boxes
+
+
+def _holds(outer: tuple[slice, slice], inner: tuple[slice, slice]) -> bool:
+    return all(o.start <= i.start and i.stop <= o.stop for o, i in zip(outer, inner, strict=True))
+
+
+def _box_of(image: np.ndarray, width: int) -> np.ndarray:
+    """`_box` into float32, whatever the input type."""
+    return cv2.boxFilter(image, cv2.CV_32F, (width, width), borderType=cv2.BORDER_REFLECT)
+
+
+def _fill_widths(marker_size_px: int) -> list[int]:
+    """The box widths `_fill_markers` tries, smallest first."""
+    widths, width = [], 3
+    while width <= 2 * marker_size_px + 1:
+        widths.append(width)
+        width = 2 * width + 1
+    return widths
+
+
+def _fill_reach_px(marker_size_px: int) -> int:
+    """How far `_fill_markers` looks: a filled pixel depends on the image this close
+    (Chebyshev distance) and no farther: the widest fill box over the marker mask, which
+    sees this far through its closing and growth."""
+    mask_reach = 2 * (marker_size_px // 2) + MARKER_GROW_PX
+    return max(_fill_widths(marker_size_px), default=1) // 2 + mask_reach
+
+
+def _grown(window: tuple[slice, slice], margin_px: int, image_shape) -> tuple[slice, slice]:
+    """`window` grown by `margin_px` on every side, within the image."""
+    rows, cols = window
+    first_last = (np.array([rows.start, rows.stop - 1]), np.array([cols.start, cols.stop - 1]))
+    return _window(*first_last, margin_px, image_shape)
+
+
+def _inner(window: tuple[slice, slice], crop: tuple[slice, slice]) -> tuple[slice, slice]:
+    """`window` (inside `crop`) in the crop's coordinates."""
+    return tuple(
+        slice(part.start - outer.start, part.stop - outer.start)
+        for part, outer in zip(window, crop, strict=True)
+    )
 
 
 def _forward(weights: tuple[np.ndarray, ...], inputs: np.ndarray) -> np.ndarray:

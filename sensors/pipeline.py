@@ -13,6 +13,7 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from trrg_bt.roller_geometry import RollerGeometry
@@ -70,9 +71,10 @@ class TactilePipeline:
         self.times = StageTimes()
         self.images: FrameImages | None = None
         self._previous_index: int | None = None
-        self._reference_markers: dict[int, np.ndarray] = {}
+        self._reference_markers: dict[int, markers.ReferenceMarkers] = {}
         self.encoder_columns = encoder_columns(self.px_per_mm)
         self.region = gel_region(self.unwarper.visible_mask, self.px_per_mm)
+        self._region_u8 = self.region.view(np.uint8)
 
     def process(self, image: np.ndarray, capture_time_s: float, sequence: int, finger: str):
         """One raw frame (H x W x 3 uint8 RGB, the calibrated size) to a TactileFrame.
@@ -89,21 +91,24 @@ class TactilePipeline:
         self._previous_index = None if low_confidence else match.index
         background = table.background(match)
         clock.lap(self.times, "reference")
-        measured = np.where(self.region[..., None], unwarped, background)
-        depth_mm = self.calibration.photometric.depth(measured, background)
+        measured = cv2.copyTo(unwarped, self._region_u8, background.copy())
+        depth_mm, depth_window = self.calibration.photometric._depth(measured, background, None)
         clock.lap(self.times, "depth")
         current = markers.detect(unwarped, mask=self.region)
-        reference = self._markers_of(match.index) + np.array([0.0, match.row_offset_px])
+        # the reference's markers where the frame's would be without contact
+        prepared = self._markers_of(match.index)
+        reference = prepared.xy + np.array([0.0, match.row_offset_px])
+        prepared = dataclasses.replace(prepared, xy=reference)
         clock.lap(self.times, "markers")
         track = markers.track(
-            reference,
+            prepared,
             current,
             threshold_px=TRACK_THRESHOLD_MM * self.px_per_mm,
             samples=self.tracker_samples,
             seed=self.seed + sequence,
         )
         clock.lap(self.times, "track")
-        contact = contact_features(depth_mm, self.px_per_mm)
+        contact = self._depth_contact(depth_mm, depth_window)
         if not contact.found:  # a light, sliding touch may show only in the markers
             contact = contact_from_markers(
                 reference, track.displacement_px, depth_mm.shape, self.px_per_mm, MARKER_PITCH_MM
@@ -182,11 +187,29 @@ class TactilePipeline:
             shear_transient_n_s=transient,
         )
 
-    def _markers_of(self, index: int) -> np.ndarray:
-        """The reference image's markers (detected once per reference)."""
+    def _depth_contact(self, depth_mm: np.ndarray, window) -> ContactFeatures:
+        """`contact_features` of the depth map, worked out on the window outside which the
+        depth is 0 (None: all of it is)."""
+        if window is None:
+            return ContactFeatures(False, np.zeros(depth_mm.shape, bool))
+        found = contact_features(depth_mm[window], self.px_per_mm)
+        mask = np.zeros(depth_mm.shape, bool)
+        mask[window] = found.mask
+        if not found.found:
+            return ContactFeatures(False, mask)
+        col, row = found.centroid_px
+        return dataclasses.replace(
+            found,
+            mask=mask,
+            centroid_px=(col + window[1].start, row + window[0].start),
+        )
+
+    def _markers_of(self, index: int) -> markers.ReferenceMarkers:
+        """The reference image's markers and their neighbourhoods (once per reference)."""
         if index not in self._reference_markers:
             image = self.calibration.reference.images[index]
-            self._reference_markers[index] = markers.detect(image, mask=self.region)
+            detected = markers.detect(image, mask=self.region)
+            self._reference_markers[index] = markers.reference_markers(detected)
         return self._reference_markers[index]
 
 

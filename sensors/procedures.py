@@ -45,7 +45,9 @@ TOOL_VIEWS = 2
 SLOW_ROLL_RAD_S = 1.0  # ~1.9 deg between frames at 30 Hz
 SLOW_ROLL_TURNS = 1.15
 BALL_RADIUS_MM = 4.0  # the calibration ball (a published fact of the rig)
-PRESS_FORCES_N = (2.0, 3.0, 4.0, 5.0, 6.5)  # one press per force, each at its own place
+# One press per force and place: 0.15-1.5 mm deep at the gel's ~15 N/mm, spread over the
+# patch by the scene's seeds, so the model is fitted, not extrapolated, where it is used.
+PRESS_FORCES_N = (2.0, 3.0, 4.0, 5.0, 6.5)
 PRESSES_PER_FORCE = 2
 SHEAR_STEPS_M = (0.0003, 0.0006, -0.0003, -0.0006)  # sideways pushes of the pressed roller
 SHEAR_PRESS_N = 4.0

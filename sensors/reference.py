@@ -698,9 +698,15 @@ def _band_cells(
     frame: np.ndarray, columns: tuple[int, int], rows: tuple[int, int], starts: np.ndarray
 ) -> np.ndarray:
     """Mean DN of the band's (row, column bin) cells, channels averaged: rows x bins."""
-    band = frame[rows[0] : rows[1], columns[0] : columns[1]].astype(np.float32)
-    if band.ndim == 3:
-        band = band.mean(axis=2)
+    band = frame[rows[0] : rows[1], columns[0] : columns[1]]
+    if band.ndim == 3 and band.dtype == np.uint8:
+        # the channel sum is exact in 16 bits; float32 / 3 is then what .mean(axis=2) gives
+        total = band[..., 0].astype(np.uint16) + band[..., 1] + band[..., 2]
+        band = total.astype(np.float32) / np.float32(band.shape[2])
+    else:
+        band = band.astype(np.float32)
+        if band.ndim == 3:
+            band = band.mean(axis=2)
     sums = np.add.reduceat(band, starts, axis=1)
     widths = np.diff(starts, append=columns[1] - columns[0]).astype(np.float32)
     return sums / widths
@@ -711,6 +717,10 @@ def _pool(patches: np.ndarray) -> np.ndarray:
     """Patches (..., rows, bins) averaged over pairs of rows and pairs of bins."""
     rows, bins = patches.shape[-2:]
     pairs = patches[..., : rows - rows % 2, :].reshape(*patches.shape[:-2], rows // 2, 2, bins)
+    if patches.dtype == np.float32 and bins % 2 == 0:
+        # what .mean(axis=-2) and reduceat over pairs of bins give: sums of two, halved
+        pooled = (pairs[..., 0, :] + pairs[..., 1, :]) / np.float32(2)
+        return (pooled[..., 0::2] + pooled[..., 1::2]) / np.float32(2)
     pooled = pairs.mean(axis=-2)
     starts = np.arange(0, bins, 2)
     widths = np.diff(starts, append=bins).astype(np.float32)

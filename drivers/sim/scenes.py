@@ -134,8 +134,8 @@ CUP_START_GAP_M = 0.01
 CALIB_SLOW_ROLL_RAD_S = 0.2  # suggested roller speed while recording reference frames
 CALIB_BALL_RADIUS_M = 0.004  # fixed: the known indenter
 CALIB_BALL_POLE_RANGE_M = (0.002, 0.004)  # ball's +x pole beyond the mid-plane, towards A
-CALIB_BALL_ALONG_RANGE_M = (-0.010, 0.010)  # along roller A's axis, from its mid-length
-CALIB_BALL_HEIGHT_RANGE_M = (-0.004, 0.004)  # above the roller centre
+CALIB_BALL_ALONG_RANGE_M = (-0.016, 0.016)  # along roller A's axis, from its mid-length
+CALIB_BALL_HEIGHT_RANGE_M = (-0.006, 0.006)  # above the roller centre
 CALIB_BALL_FRICTION_RANGE = (0.4, 0.8)
 CALIB_BALL_START_GAP_M = 0.01  # roller A's surface from the ball's pole at the start
 
@@ -558,7 +558,7 @@ SCENES = (
     Scene(
         "calib_ball_press",
         "Calibration: a static ball (radius 4 mm) on a stiff stand, its pole 2-4 mm past the"
-        " mid-plane towards A, +-10 mm along the roller, +-4 mm in height; closing finger A"
+        " mid-plane towards A, +-16 mm along the roller, +-6 mm in height; closing finger A"
         " presses it into A's sensing patch at the place its config records.",
         builders={"sim": build_calib_ball_press},
     ),
