@@ -178,7 +178,7 @@ def detect(
         binary &= mask
     # 16-bit labels when they cannot run out (8-connected blobs are at least 2 px apart)
     small = ((height + 1) // 2) * ((width + 1) // 2) < np.iinfo(np.uint16).max
-    n_labels, labels, stats, _ = cv2.connectedComponentsWithStats(
+    n_labels, labels, stats, centroids = cv2.connectedComponentsWithStats(
         binary.view(np.uint8), connectivity=8, ltype=cv2.CV_16U if small else cv2.CV_32S
     )
     left, top = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
@@ -201,8 +201,7 @@ def detect(
     col = (pixel - row * width).astype(np.float64)
     row = row.astype(np.float64)
     count = np.maximum(area, 1).astype(np.float64)
-    mean_x = np.bincount(label, col, n_labels) / count
-    mean_y = np.bincount(label, row, n_labels) / count
+    mean_x, mean_y = centroids[:, 0], centroids[:, 1]  # the blobs' mean col and row
     var_x = np.bincount(label, col * col, n_labels) / count - mean_x**2
     var_y = np.bincount(label, row * row, n_labels) / count - mean_y**2
     cov = np.bincount(label, col * row, n_labels) / count - mean_x * mean_y

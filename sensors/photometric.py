@@ -19,6 +19,13 @@ Conventions:
   neighbours before features are computed.
 - Depth is integrated (`poisson.integrate`) from the slopes inside the contact only (slopes
   outside count as zero), in a window around it with zero depth on the window's border.
+
+Speed (the per-frame path, most frames without contact). The colour-threshold contact is
+what the whole-image computation would give, but it is worked out only where a cheap test on
+the raw images (`PhotometricModel._candidate_boxes`, no marker fill) finds candidates: a
+frame without any gives zeros at once. Round each candidate both images are filled on a crop
+wide enough that the fill there is the whole image's (`_fill_reach_px`), and the features,
+the network and the integration only ever see the contact's window.
 """
 
 from __future__ import annotations
@@ -350,11 +357,12 @@ class PhotometricModel:
         |frame - background|, both with their markers filled, smoothed over 5 px, exceeds
         `contact_threshold`.
 
-        Worked out only round the candidates of `_candidate_boxes` (a cheap test that finds
-        every such region and some more): both images are filled on a crop round each group
-        of them, wide enough for the fill there to be the whole image's, and the change is
-        thresholded inside the candidates' boxes (a region outside them is not solid). A
-        large candidate, likely a contact, gets a crop wide enough for `_features` too.
+        Worked out only round the candidates of `_candidate_boxes` (a cheap test meant to
+        find every such region and some more): both images are filled on a crop round each
+        group of them, wide enough for the fill there to be the whole image's, and the change
+        is thresholded inside the candidates' boxes grown by `_CANDIDATE_GROW_PX` (the
+        regions found there are whole). A large candidate, likely a contact, gets a crop
+        wide enough for `_features` round it too.
         """
         fill_reach = _fill_reach_px(self.marker_size_px)
         margin = max(self.box_widths_px)
@@ -753,11 +761,11 @@ def _marker_mask(colour: np.ndarray, marker_size_px: int) -> np.ndarray:
 
 def _marker_superset(image: np.ndarray, marker_size_px: int) -> np.ndarray:
     """(H, W) uint8, 255 on and round every pixel `marker_mask` could mark and some more:
-    dark against the closing by `_CANDIDATE_CONTRAST` in one channel (ink darkens every
-    channel alike), grown by a square."""
+    darker by `_CANDIDATE_CONTRAST` than the brightest round it (at least the closing) in
+    one channel (ink darkens every channel alike), grown by a square."""
     channel = cv2.extractChannel(image, 1)
     kernel = np.ones((marker_size_px, marker_size_px), np.uint8)
-    surroundings = cv2.morphologyEx(channel, cv2.MORPH_CLOSE, kernel)
+    surroundings = cv2.dilate(channel, kernel)  # at least the closing: more pixels dark
     if channel.dtype == np.uint8:
         scaled = cv2.convertScaleAbs(surroundings, alpha=1.0 - _CANDIDATE_CONTRAST)
     else:
