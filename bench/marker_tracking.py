@@ -36,8 +36,9 @@ from __future__ import annotations
 
 import os
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ[_var] = "1"
+import single_core  # one thread per library: before numpy is imported
+
+# isort: split
 
 import argparse  # noqa: E402
 import datetime  # noqa: E402
@@ -104,7 +105,8 @@ class Tally:
         return self.wrong / max(self.total, 1)
 
     def rmse(self, which: str) -> float:
-        values = np.concatenate(self.right_sq if which == "right" else self.all_sq)
+        parts = self.right_sq if which == "right" else self.all_sq
+        values = np.concatenate(parts) if parts else np.zeros(0)
         return float(np.sqrt(values.mean())) if len(values) else float("nan")
 
 
@@ -212,14 +214,6 @@ def speed(n_calls: int) -> dict[str, np.ndarray]:
     return {key: np.array(value) for key, value in times.items()}
 
 
-def pin_to_one_core() -> str:
-    try:
-        os.sched_setaffinity(0, {0})
-    except (AttributeError, OSError) as error:
-        return f"not pinned ({error})"
-    return "pinned to CPU 0"
-
-
 def report_accuracy(table) -> dict[str, Tally]:
     names = list(MATCHERS)
     print(
@@ -276,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if min(args.frames, args.speed_calls) < 1:
         parser.error("--frames and --speed-calls must be at least 1")
-    pinned = pin_to_one_core()
+    pinned = single_core.pin_to_one_core()
     start = time.perf_counter()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print("Marker tracking: Random Optimization (RO) vs nearest neighbour (NN)")

@@ -79,8 +79,9 @@ from __future__ import annotations
 
 import os
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ[_var] = "1"
+import single_core  # one thread per library: before numpy is imported
+
+# isort: split
 
 import argparse
 import datetime
@@ -100,6 +101,7 @@ from unittest import mock
 
 import cv2
 import numpy as np
+from marker_tracking import Tally  # the same tally as the tracker's own benchmark
 from scipy.ndimage import map_coordinates
 from scipy.spatial import cKDTree
 
@@ -208,12 +210,6 @@ def load_calibration(
 
 
 # --------------------------------------------------------------------------- machine facts
-def pin_to_one_core() -> str:
-    try:
-        os.sched_setaffinity(0, {0})
-    except (AttributeError, OSError) as error:
-        return f"not pinned ({error})"
-    return "pinned to CPU 0"
 
 
 def cpu_model() -> str:
@@ -547,36 +543,6 @@ class Truth:
 
 # --------------------------------------------------------------------------- scoring
 @dataclass
-class MarkerTally:
-    wrong: int = 0
-    total: int = 0
-    right_sq: list[np.ndarray] = field(default_factory=list)
-    all_sq: list[np.ndarray] = field(default_factory=list)
-
-    def add(self, match, truth, displacement, true_displacement) -> None:
-        self.wrong += int(np.count_nonzero(match != truth))
-        self.total += len(match)
-        error_sq = ((displacement - true_displacement) ** 2).sum(axis=1)
-        self.right_sq.append(error_sq[(match == truth) & (truth >= 0)])
-        self.all_sq.append(error_sq[truth >= 0])
-
-    def merge(self, other: MarkerTally) -> None:
-        self.wrong += other.wrong
-        self.total += other.total
-        self.right_sq += other.right_sq
-        self.all_sq += other.all_sq
-
-    @property
-    def mismatch(self) -> float:
-        return self.wrong / max(self.total, 1)
-
-    def rmse(self, which: str) -> float:
-        parts = self.right_sq if which == "right" else self.all_sq
-        values = np.concatenate(parts) if parts else np.zeros(0)
-        return float(np.sqrt(values.mean())) if len(values) else math.nan
-
-
-@dataclass
 class IndexTally:
     exact: int = 0
     tie: int = 0
@@ -628,7 +594,7 @@ def score_index(tally: IndexTally, frame, angle_rad, ref_angles, rows_per_rad) -
     tally.unreliable += bool(frame.quality.low_encoder_confidence)
 
 
-def score_markers(tally: MarkerTally, truth: Truth, scene: Scene, record) -> None:
+def score_markers(tally: Tally, truth: Truth, scene: Scene, record) -> None:
     reference, current, result = record.reference_xy, record.current_xy, record.result
     if len(reference) == 0:
         return
@@ -753,7 +719,7 @@ def run_rolling(perceivers, truth, sequences, speeds, n_frames, seed, index, ref
     for k, (name, kind) in enumerate(sequences.items()):
         for m, speed in enumerate(speeds):
             rng = np.random.default_rng([seed, 7, sum(map(ord, name)), k, m])
-            row = {n: MarkerTally() for n in TRACKERS}
+            row = {n: Tally() for n in TRACKERS}
             for scene in rolling_scenes(truth, kind, speed, n_frames, rng):
                 image = truth.render(scene, rng)
                 for p in perceivers:
@@ -765,13 +731,13 @@ def run_rolling(perceivers, truth, sequences, speeds, n_frames, seed, index, ref
 
 
 # --------------------------------------------------------------------------- report
-def report_markers(table) -> dict[str, MarkerTally]:
+def report_markers(table) -> dict[str, Tally]:
     print(
         f"  {'sequence':34} {'v px/fr':>7}  {'mismatch %':^15}  {'RMSE px, right':^15}"
         f"  {'RMSE px, all':^15}"
     )
     print(f"  {'':34} {'':7}  " + "  ".join(f"{'RO':>7}{'NN':>8}" for _ in range(3)))
-    overall = {name: MarkerTally() for name in TRACKERS}
+    overall = {name: Tally() for name in TRACKERS}
     for (sequence, speed), row in table.items():
         ro, nn = row["RO"], row["NN"]
         print(
@@ -869,7 +835,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if min(args.presses, args.roll_frames) < 1 or min(args.no_contact, args.shallow) < 0:
         parser.error("--presses and --roll-frames must be >= 1, --no-contact and --shallow >= 0")
-    pinned = pin_to_one_core()
+    pinned = single_core.pin_to_one_core()
     start = time.perf_counter()
     print("Perception accuracy: the full pipeline on simulator ground truth, RO vs NN")
     for line in machine_facts(pinned):

@@ -36,10 +36,9 @@ Reports; exits 0 whatever the numbers (1 on an error). About 8 minutes with the 
 # ruff: noqa: E402  (one BLAS/OpenMP thread must be asked for before numpy is imported)
 from __future__ import annotations
 
-import os
+import single_core  # one thread per library: before numpy is imported
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ[_var] = "1"
+# isort: split
 
 import argparse
 import gc
@@ -64,7 +63,6 @@ from perception_accuracy import (  # the shared calibration, ground truth and ma
     calibration_root,
     load_calibration,
     machine_facts,
-    pin_to_one_core,
 )
 
 from trrg_bt.drivers.sim.tactile_camera import shared_renderer
@@ -230,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.frames < 2 or args.track_calls < 1:
         parser.error("--frames must be >= 2 and --track-calls >= 1")
-    pinned = pin_to_one_core()
+    pinned = single_core.pin_to_one_core()
     start = time.perf_counter()
     print("Perception speed: raw 640 x 480 frame -> TactileFrame, one core")
     for line in machine_facts(pinned):

@@ -42,8 +42,9 @@ from __future__ import annotations
 
 import os
 
-for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_variable, "1")
+import single_core  # one thread per library: before numpy is imported
+
+# isort: split
 
 import argparse
 import datetime
@@ -256,16 +257,6 @@ def cropped(presses: Presses) -> Presses:
     )
 
 
-def pin_to_one_core() -> str:
-    if not hasattr(os, "sched_setaffinity"):
-        return "not pinned (no sched_setaffinity)"
-    try:
-        os.sched_setaffinity(0, {0})
-    except OSError as error:
-        return f"not pinned ({error})"
-    return "pinned to CPU 0"
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cache-dir", type=Path, default=DEFAULT_CACHE)
@@ -275,7 +266,8 @@ def main(argv: list[str] | None = None) -> int:
     print("command:", " ".join([os.path.relpath(sys.executable), *sys.argv]))
     print(
         f"{datetime.datetime.now().isoformat(timespec='seconds')}  {platform.platform()}"
-        f"  Python {platform.python_version()}  numpy {np.__version__}  {pin_to_one_core()}"
+        f"  Python {platform.python_version()}  numpy {np.__version__}"
+        f"  {single_core.pin_to_one_core()}"
     )
     wheel = fetch_wheel(args.cache_dir)
     print(f"data: {wheel}")

@@ -28,8 +28,9 @@ from __future__ import annotations
 
 import os
 
-for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ[_var] = "1"
+import single_core  # one thread per library: before numpy is imported
+
+# isort: split
 
 import argparse  # noqa: E402
 import math  # noqa: E402
@@ -142,8 +143,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=400, help="test frames per case")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {0})
+    single_core.pin_to_one_core()
     cv2.setNumThreads(1)
     sim = make_sim()
     print(

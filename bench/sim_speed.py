@@ -38,6 +38,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from importlib.metadata import version
 
+import single_core
+
 from trrg_bt.drivers.sim.backend import SimBackend
 from trrg_bt.drivers.sim.harness import TICK_S, make_sim
 from trrg_bt.drivers.sim.scenes import DECK_APPROACH_M
@@ -147,16 +149,6 @@ def run(scene: str, mode: str, seconds: float) -> Run:
     return Run(backend.clock.now_s() - start_s, wall, cpu, loop.ticks, len(loop.frames))
 
 
-def pin_to_cpu0() -> str:
-    if not hasattr(os, "sched_setaffinity"):
-        return "not pinned (no sched_setaffinity)"
-    try:
-        os.sched_setaffinity(0, {0})
-    except OSError as error:
-        return f"not pinned ({error})"
-    return "pinned to CPU 0"
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -167,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.seconds <= 0 or args.repeats < 1:
         parser.error("--seconds must be > 0 and --repeats >= 1")
 
-    pinned = pin_to_cpu0()
+    pinned = single_core.pin_to_one_core()
     now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
     print(
         f"{now}; {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()},"

@@ -37,6 +37,7 @@ from types import SimpleNamespace
 from typing import Any
 
 import py_trees
+import single_core
 from py_trees.common import ParallelPolicy, Status
 
 from trrg_bt.blackboard import Blackboard
@@ -275,14 +276,6 @@ def check_equivalent(plugins: Plugins, tree_file: Path, scene: str) -> int:
     return ticked[-1]
 
 
-def pin_to_one_core() -> str:
-    try:
-        os.sched_setaffinity(0, {0})
-    except (AttributeError, OSError) as error:
-        return f"not pinned ({error})"
-    return "pinned to CPU 0"
-
-
 def measure(plugins: Plugins, tree_file: Path, args) -> dict[str, list[Timing]]:
     """A warm-up run of each loop, then the timed runs, interleaved, the order alternating."""
     loops: dict[str, Callable[[int], Timing]] = {
@@ -358,7 +351,7 @@ def main(argv: list[str] | None = None) -> int:
     if min(args.ticks, args.repeats, args.warmup) < 1:
         parser.error("--ticks, --repeats and --warmup must be at least 1")
 
-    pinned = pin_to_one_core()
+    pinned = single_core.pin_to_one_core()
     plugins = load_plugins()
     for cls in (Roll, Wait, ContactDetected, WatchShearTransient):  # the leaves both trees use
         if plugins.nodes.get(cls.type_name) is not cls:
