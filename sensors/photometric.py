@@ -192,7 +192,7 @@ class PhotometricModel:
         Raises:
             ValueError: as `gradients`.
         """
-        return self._depth(frame, background, contact_mask)[0]
+        return self.depth_and_window(frame, background, contact_mask)[0]
 
     def save(self, path: str | Path) -> Path:
         """Write the model to an .npz file (suffix added if missing); returns the path."""
@@ -269,10 +269,11 @@ class PhotometricModel:
                 )
         return frame, background
 
-    def _depth(
-        self, frame, background, contact_mask
+    def depth_and_window(
+        self, frame, background, contact_mask=None
     ) -> tuple[np.ndarray, tuple[slice, slice] | None]:
-        """`depth`, and the window outside which it is 0 (None if there is no contact)."""
+        """`depth`, and the window outside which it is 0 (None if there is no contact), so
+        that later stages need not search the whole map."""
         slopes = self._slopes(frame, background, contact_mask)
         depth_mm = np.zeros(self.image_shape)
         if slopes.values is None:

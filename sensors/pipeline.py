@@ -92,7 +92,7 @@ class TactilePipeline:
         background = table.background(match)
         clock.lap(self.times, "reference")
         measured = cv2.copyTo(unwarped, self._region_u8, background.copy())
-        depth_mm, depth_window = self.calibration.photometric._depth(measured, background, None)
+        depth_mm, depth_window = self.calibration.photometric.depth_and_window(measured, background)
         clock.lap(self.times, "depth")
         current = markers.detect(unwarped, mask=self.region)
         # the reference's markers where the frame's would be without contact
