@@ -215,7 +215,7 @@ def run_baseline(plugins: Plugins, scene: str, ticks: int, tick: Callable | None
     devices = backend.devices
     hand, arm, clock = devices.hand, devices.arm, devices.clock
     blackboard = Blackboard()
-    context = RunContext(devices, blackboard, RATE_HZ)
+    context = RunContext(hand, arm, clock, blackboard, RATE_HZ)  # the drivers themselves
     dt_s = 1.0 / RATE_HZ
     backend.start()
     for node in preorder(root):

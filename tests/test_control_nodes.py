@@ -10,7 +10,6 @@ from trrg_bt.blackboard import Blackboard
 from trrg_bt.clock import SimClock
 from trrg_bt.context import RunContext
 from trrg_bt.control import control_types
-from trrg_bt.hal import Devices
 
 S, F, R = Status.SUCCESS, Status.FAILURE, Status.RUNNING
 SCRIPT = [R, F, S, R, R, S, F, F, R, S, S, F]
@@ -59,7 +58,7 @@ def test_decorators_behave_as_py_trees_decorators(type_name):
 
 
 def context(clock: SimClock) -> RunContext:
-    return RunContext(Devices(clock, None, None), Blackboard(), 100.0)  # type: ignore[arg-type]
+    return RunContext(None, None, clock, Blackboard(), 100.0)  # type: ignore[arg-type]
 
 
 def test_timeout_and_delay_use_the_run_clock():

@@ -15,27 +15,19 @@ from trrg_bt.drivers.sim.scenes import DECK_APPROACH_M
 from trrg_bt.drivers.sim.tactile_optics import TactileOptics
 from trrg_bt.errors import UsageError
 from trrg_bt.hal import Devices
-from trrg_bt.sensors.calibrate import calibrate, scene_opener
-from trrg_bt.sensors.calibration import CALIBRATION_DIR_ENV, STAGES
+from trrg_bt.sensors.calibration import CALIBRATION_DIR_ENV
 from trrg_bt.sensors.tactile_sensor import TactileSensor
 
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(scope="module")
-def calibrated(tmp_path_factory):
-    """Both sensors calibrated once into a fresh directory (all three stages)."""
-    root = tmp_path_factory.mktemp("calibration")
-    probe = make_sim("empty", 0)
-    ids = {f: probe.sensor_id(f) for f in ("A", "B")}
-    calibrate(scene_opener("sim"), "sim", ids, STAGES, root, report=lambda line: None)
-    return root
+@pytest.fixture
+def calibrated(sim_calibration):
+    return sim_calibration
 
 
 @pytest.fixture
-def sensors_on(calibrated, monkeypatch):
-    monkeypatch.setenv(CALIBRATION_DIR_ENV, str(calibrated))
-
+def sensors_on(sim_calibrated):
     def attach(backend):
         return {f: TactileSensor(backend, f) for f in ("A", "B")}
 

@@ -82,7 +82,7 @@ class HandCommand:
 class Finger:
     """A behaviour's handle on one finger: the latest state and a buffered command."""
 
-    def __init__(self, name: str, hand: Hand):
+    def __init__(self, name: str, hand: HandBuffer):
         self.name = name
         self._hand = hand
 
@@ -119,14 +119,16 @@ class Finger:
         self._hand.pending = HandCommand(fingers)
 
 
-class Hand(ABC):
-    """The two-finger hand. Drivers implement `read_state` and `write_command`."""
+class HandBuffer:
+    """A hand's latest state and the command being built for it, behind `Finger` handles.
+
+    What behaviours hold (see handles.py): it reaches no driver, so no backend.
+    """
 
     def __init__(self) -> None:
         self.fingers = {name: Finger(name, self) for name in FINGERS}
         self.state: HandState = HandState(0.0, {n: FingerState() for n in FINGERS})
         self.pending: HandCommand = HandCommand({n: FingerCommand() for n in FINGERS})
-        self._started = False
 
     @property
     def A(self) -> Finger:  # noqa: N802 - the paper names the fingers A and B
@@ -141,6 +143,14 @@ class Hand(ABC):
             return self.fingers[name]
         except KeyError:
             raise ValueError(f"no finger '{name}': the fingers are A and B") from None
+
+
+class Hand(HandBuffer, ABC):
+    """The two-finger hand. Drivers implement `read_state` and `write_command`."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._started = False
 
     def read(self) -> HandState:
         """Read the hand once (the runner calls this at the start of every tick)."""

@@ -23,6 +23,7 @@ from trrg_bt.blackboard import Blackboard
 from trrg_bt.built_tree import BuiltTree
 from trrg_bt.context import RunContext
 from trrg_bt.errors import DriverFault
+from trrg_bt.handles import DeviceHandles, device_handles
 from trrg_bt.safety import safe_stop
 from trrg_bt.sensing import Sensor
 
@@ -84,14 +85,15 @@ class Run:
 
     tree: BuiltTree
     backend: Backend
-    context: RunContext
+    context: RunContext  # what the behaviours hold
+    handles: DeviceHandles  # the same hand, arm and clock, as the runner fills them
     config: RunConfig
     tick: int = 0
     wall_start_s: float = 0.0
 
     @property
     def now_s(self) -> float:
-        return self.context.clock.now_s()
+        return self.backend.devices.clock.now_s()
 
     def statuses(self) -> dict[str, Status]:
         return {node.path: node.behaviour.status for node in self.tree.nodes}
@@ -115,8 +117,16 @@ def run_tree(
     blackboard = blackboard if blackboard is not None else Blackboard()
     for key, value in tree.initial_blackboard.items():
         blackboard.set(key, value)
-    context = RunContext(backend.devices, blackboard, config.rate_hz, dict(controllers or {}))
-    run = Run(tree, backend, context, config, wall_start_s=time.perf_counter())
+    handles = device_handles()
+    context = RunContext(
+        handles.hand,
+        handles.arm,
+        handles.clock,
+        blackboard,
+        config.rate_hz,
+        dict(controllers or {}),
+    )
+    run = Run(tree, backend, context, handles, config, wall_start_s=time.perf_counter())
     period_s = 1.0 / config.rate_hz
     overruns = 0
     result: RunResult | None = None
@@ -129,11 +139,11 @@ def run_tree(
             observer.on_start(run)
         next_deadline = time.perf_counter()
         while True:
-            _publish_inputs(context, sensors)
+            _publish_inputs(run, sensors)
             for _ in tree.root.tick():
                 pass
-            context.hand.write()
-            blackboard.set(HAND_COMMAND_KEY, context.hand.pending)
+            handles.send(backend.devices)
+            blackboard.set(HAND_COMMAND_KEY, handles.hand.pending)
             run.tick += 1
             for observer in observers:
                 observer.on_tick(run)
@@ -168,7 +178,7 @@ def run_tree(
         restore_signals()
     assert result is not None
     result.ticks = run.tick
-    result.sim_time_s = context.clock.now_s()
+    result.sim_time_s = run.now_s
     result.wall_time_s = time.perf_counter() - run.wall_start_s
     result.overruns = overruns
     result.safe_stop_problems = problems
@@ -177,12 +187,15 @@ def run_tree(
     return result
 
 
-def _publish_inputs(context: RunContext, sensors: Sequence[Sensor]) -> None:
-    """One read of every device and sensor, written to the blackboard for the tick."""
-    blackboard = context.blackboard
-    blackboard.set(HAND_STATE_KEY, context.hand.read())
-    blackboard.set(ARM_STATE_KEY, context.arm.read())
-    now_s = context.clock.now_s()
+def _publish_inputs(run: Run, sensors: Sequence[Sensor]) -> None:
+    """One read of every device and sensor, into the handles and onto the blackboard."""
+    devices, blackboard = run.backend.devices, run.context.blackboard
+    hand_state = devices.hand.read()
+    arm_state = devices.arm.read()
+    run.handles.load(devices, arm_state)
+    blackboard.set(HAND_STATE_KEY, hand_state)
+    blackboard.set(ARM_STATE_KEY, arm_state)
+    now_s = run.now_s
     for sensor in sensors:
         value = sensor.poll(now_s)
         if value is not None:
@@ -236,7 +249,7 @@ def _shut_down(run: Run, sensors: Sequence[Sensor]) -> list[str]:
                 run.tree.root.stop(Status.INVALID)
         except Exception as error:
             problems.append(f"stopping the tree raised {type(error).__name__}: {error}")
-        problems += safe_stop(run.context.devices)
+        problems += safe_stop(run.backend.devices)
         for sensor in sensors:
             try:
                 sensor.close()
