@@ -6,6 +6,7 @@ from trrg_bt.hookspecs import hookimpl
 
 from .arm_moves import MoveLinear, RotateWrist
 from .grip import Grasp, Release
+from .object_motion import HoldContactCentred, SetObjectTwist
 from .rolling import Pivot, Roll, StopRollers
 from .tactile_events import ContactDetected, WatchShearTransient
 from .timing import Wait
@@ -21,6 +22,8 @@ NODE_TYPES = (
     Wait,
     ContactDetected,
     WatchShearTransient,
+    SetObjectTwist,
+    HoldContactCentred,
 )
 
 

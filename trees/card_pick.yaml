@@ -10,6 +10,7 @@
 version: 1
 main: card_pick
 scene: card_deck
+scorer: card_pick   # how trrg-trials judges a run: exactly one card held at the end
 description: pick one card from a deck by peeling the others back and watching for the shear transient
 blackboard:
   reach_offset_m: [0.037, 0.0, 0.0]     # until the cards' edge is between the rollers

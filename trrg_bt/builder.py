@@ -64,6 +64,8 @@ def build(
         initial_blackboard=builder.initial,
         scene=document.scene,
         source=document.path,
+        scorer=document.scorer,
+        scorer_loc=document.scorer_loc,
     )
 
 

@@ -7,6 +7,8 @@ from typing import Any
 
 import py_trees
 
+from trrg_bt.errors import Location
+
 
 @dataclass(frozen=True)
 class TreeNode:
@@ -25,6 +27,8 @@ class BuiltTree:
     initial_blackboard: dict[str, Any] = field(default_factory=dict)
     scene: str | None = None
     source: str = ""
+    scorer: str | None = None  # the file's `scorer:`: how trrg-trials judges a run
+    scorer_loc: Location | None = None
 
     @classmethod
     def from_root(cls, root: py_trees.behaviour.Behaviour) -> BuiltTree:

@@ -49,3 +49,15 @@ def trrg_register_controllers(controllers):
 def trrg_register_scenes(scenes):
     """Add scenes: `scenes.add("name", trrg_bt.scene.Scene(...))`, chosen by `--scene`
     or a tree file's `scene:` key."""
+
+
+@hookspec
+def trrg_register_scorers(scorers):
+    """Add task scorers: `scorers.add("name", factory)`, chosen by `trrg-trials --scorer
+    name` or a tree file's `scorer:` key.
+
+    `factory(tree, backend)` returns a `trrg_bt.scoring.Scorer`, a run observer that
+    judges the run from the backend's ground truth and gives a `Verdict`; it raises
+    `trrg_bt.errors.UsageError` if the backend has no ground truth it can read (a hardware
+    backend) or the scene is not one it can judge.
+    """

@@ -20,7 +20,16 @@ from trrg_bt.units import spelled_unit, strip_unit
 from trrg_bt.yaml_source import Located, parse
 
 FORMAT_VERSION = 1
-TOP_LEVEL_KEYS = ("version", "main", "trees", "imports", "scene", "blackboard", "description")
+TOP_LEVEL_KEYS = (
+    "version",
+    "main",
+    "trees",
+    "imports",
+    "scene",
+    "scorer",
+    "blackboard",
+    "description",
+)
 NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")  # tree ids and node names
 
 
@@ -68,6 +77,8 @@ class Document:
     scene: str | None = None
     blackboard: dict[str, Any] = field(default_factory=dict)
     description: str = ""
+    scorer: str | None = None  # what trrg-trials judges runs with unless --scorer
+    scorer_loc: Location | None = None  # where the file names it, for errors
 
 
 class Catalogue:
@@ -109,6 +120,7 @@ class _Loader:
     # --- files and imports -----------------------------------------------------------
     def load_root(self, path: Path, text: str | None = None) -> Document:
         doc = self._load_file(path, chain=[], text=text)
+        settings: dict[str, Any] = {}
         if doc is not None:
             main_loc = doc.key_locs.get("main", doc.loc)
             main = doc.value.get("main")
@@ -119,19 +131,23 @@ class _Loader:
             elif main.value not in self.declared:
                 hint = did_you_mean(main.value, self.declared)
                 self.error(main.loc, f"main tree '{main.value}' is not defined{hint}")
+            settings = self._run_settings(doc.value)  # before the check: they add errors
         self._check_subtrees()
         if self.errors:
             raise TreeErrors(self.errors)
         assert doc is not None
-        values = doc.value
-        return Document(
-            path=str(path),
-            main=values["main"].value,
-            trees=self.trees,
-            scene=self._optional_str(values, "scene"),
-            blackboard=self._blackboard_defaults(values.get("blackboard")),
-            description=self._optional_str(values, "description") or "",
-        )
+        return Document(path=str(path), main=doc.value["main"].value, trees=self.trees, **settings)
+
+    def _run_settings(self, values: dict[str, Located]) -> dict[str, Any]:
+        """The root file's optional keys that set up a run rather than define trees."""
+        scorer = values.get("scorer")
+        return {
+            "scene": self._optional_str(values, "scene"),
+            "blackboard": self._blackboard_defaults(values.get("blackboard")),
+            "description": self._optional_str(values, "description") or "",
+            "scorer": self._optional_str(values, "scorer"),
+            "scorer_loc": scorer.loc if scorer is not None else None,
+        }
 
     def _load_file(self, path: Path, chain: list[Path], text: str | None = None):
         resolved = path.resolve()

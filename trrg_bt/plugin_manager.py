@@ -25,6 +25,7 @@ HOOKS = (
     ("trrg_register_sensors", "sensors"),
     ("trrg_register_controllers", "controllers"),
     ("trrg_register_scenes", "scenes"),
+    ("trrg_register_scorers", "scorers"),
 )
 
 
@@ -38,6 +39,7 @@ class Plugins:
     sensors: Registry[Any] = field(default_factory=lambda: Registry("sensor"))
     controllers: Registry[Any] = field(default_factory=lambda: Registry("controller"))
     scenes: SceneRegistry = field(default_factory=SceneRegistry)
+    scorers: Registry[Any] = field(default_factory=lambda: Registry("scorer"))
 
     def plugin_names(self) -> list[str]:
         return sorted(name for name, _ in self.manager.list_name_plugin() if name is not None)

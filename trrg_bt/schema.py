@@ -63,6 +63,10 @@ def tree_schema(catalogue: Catalogue) -> dict[str, Any]:
             "main": {"type": "string", "description": "id of the tree to run"},
             "description": {"type": "string"},
             "scene": {"type": "string", "description": "scene to run in unless --scene"},
+            "scorer": {
+                "type": "string",
+                "description": "how trrg-trials judges a run's success unless --scorer",
+            },
             "imports": {"type": "array", "items": {"type": "string"}},
             "blackboard": {"type": "object", "description": "initial blackboard values"},
             "trees": {"type": "object", "additionalProperties": {"$ref": "#/$defs/node"}},

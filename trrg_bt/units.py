@@ -26,6 +26,8 @@ SUFFIX_UNITS: dict[str, str] = {
     "_px": "px",
     "_a": "A",
     "_ratio": "1",  # dimensionless: a multiple of another value
+    "_1_s2": "1/s^2",  # a gain: per second squared
+    "_1_s": "1/s",  # a gain or a rate: per second
 }
 
 # Suffixes of units that are not SI: recognised only to point the user to the SI name.

@@ -1,4 +1,5 @@
-"""Registers the simulator backend (the default one) and its scenes' sim set-ups."""
+"""Registers the simulator backend (the default one), its scenes' sim set-ups and the
+task scorers that judge runs from its ground truth."""
 
 from __future__ import annotations
 
@@ -18,3 +19,12 @@ def trrg_register_scenes(scenes):
 
     for scene in SCENES:
         scenes.add(scene.name, scene)
+
+
+@hookimpl
+def trrg_register_scorers(scorers):
+    from .scorers import card_pick_scorer
+    from .spin_scorer import pen_rotate_scorer
+
+    scorers.add("card_pick", card_pick_scorer)
+    scorers.add("pen_rotate", pen_rotate_scorer)

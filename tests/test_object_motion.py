@@ -1,0 +1,155 @@
+"""set_object_twist and hold_contact_centred: the twist each commands, the contact they feel,
+and on the simulator, the pen they spin."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from py_trees.common import Status
+
+from trrg_bt.drivers.sim.harness import make_sim
+from trrg_bt.params import ParamValueError
+from trrg_bt.plugins.object_motion import (
+    HoldContactCentred,
+    SetObjectTwist,
+    contact_offset_m,
+    felt_axis_angle_rad,
+)
+from trrg_bt.rotations import rotation_vector
+from trrg_bt.tactile import TactileFrame
+from trrg_bt.testing import run_yaml
+
+
+def frame(centroid_mm=(0.0, 0.0), axis=(1.0, 0.0), finger="A") -> TactileFrame:
+    return TactileFrame(
+        finger=finger,
+        capture_time_s=0.0,
+        sequence=0,
+        contact=True,
+        contact_centroid_mm=centroid_mm,
+        contact_axes=np.array([axis, (-axis[1], axis[0])], float),
+    )
+
+
+# --- the felt contact in frame O ------------------------------------------------------
+def test_a_contact_around_the_roller_is_along_the_fingers_at_pivot_0():
+    """The patch's y runs against a positive roller's surface motion: +z for A, -z for B
+    (the simulator's pen, pushed 3 mm along +z, reads +2.7 mm on A and -2.3 mm on B)."""
+    assert contact_offset_m("A", frame((0.0, 2.0)), 0.0, "both") == pytest.approx([0.0, 0.002])
+    assert contact_offset_m("B", frame((0.0, 2.0)), 0.0, "both") == pytest.approx([0.0, -0.002])
+
+
+def test_a_contact_along_the_roller_follows_its_axis_as_it_pivots():
+    assert contact_offset_m("A", frame((3.0, 0.0)), 0.0, "both") == pytest.approx([-0.003, 0.0])
+    quarter = math.pi / 2
+    assert contact_offset_m("A", frame((3.0, 0.0)), quarter, "both") == pytest.approx([0.0, -0.003])
+    assert contact_offset_m("B", frame((3.0, 0.0)), quarter, "both") == pytest.approx([0.0, 0.003])
+
+
+def test_centre_choice_drops_the_other_offset():
+    felt = frame((3.0, 2.0))
+    assert contact_offset_m("A", felt, 0.0, "around") == pytest.approx([0.0, 0.002])
+    assert contact_offset_m("A", felt, 0.0, "along") == pytest.approx([-0.003, 0.0])
+
+
+def test_the_felt_long_axis_of_a_tilted_pen():
+    """A contact whose principal axis runs up the image at 30 deg from the roller's axis."""
+    c, s = math.cos(math.radians(30)), math.sin(math.radians(30))
+    tilted = frame(axis=(c, -s))  # image rows run down: -s is up the patch
+    angle = felt_axis_angle_rad("A", tilted, 0.0)
+    assert abs(math.degrees(angle)) == pytest.approx(30.0, abs=1e-6)
+    assert felt_axis_angle_rad("A", frame(), 0.0) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_translation_along_the_grasp_axis_is_refused_with_the_way_to_do_it():
+    with pytest.raises(ParamValueError, match="move_linear"):
+        SetObjectTwist.Params(translation_m_s=(0.01, 0.0, 0.0))
+    assert HoldContactCentred.Params(rotation_rad_s=(0.0, 2.0, 0.0)).centre == "both"
+
+
+# --- on the simulator -------------------------------------------------------------------
+SPIN = """
+    version: 1
+    main: t
+    trees:
+      t:
+        sequence:
+          children:
+            - grasp: {force_n: 5.0, timeout_s: 2.0}
+            - move_linear: {offset_m: [0.0, 0.0, 0.02], speed_m_s: 0.05, timeout_s: 3.0}
+            - NODE: {rotation_rad_s: [0.0, 6.0, 0.0], duration_s: 4.0EXTRA}
+"""
+
+
+class PenWatch:
+    """Run observer: the pen's spin about its own axis and its height, from ground truth."""
+
+    def __init__(self):
+        self.turn_rad, self.turning_s = 0.0, 0.0
+        self.previous = None
+        self.heights_m = []
+
+    def on_start(self, run):
+        pass
+
+    def on_tick(self, run):
+        truth = run.backend.ground_truth()
+        pen = truth.objects["pen"]
+        if self.previous is not None and run.tree.root.children[-1].status == Status.RUNNING:
+            local = rotation_vector(self.previous.T @ pen.rotation)
+            self.turn_rad += abs(local[2])
+            self.turning_s += 0.01
+            self.heights_m.append(pen.position_m[2])
+        self.previous = pen.rotation
+
+    def on_end(self, run, result):
+        pass
+
+    @property
+    def rate_rad_s(self) -> float:
+        return self.turn_rad / self.turning_s
+
+
+def spin_pen(node: str, extra: str = "", seed: int = 0):
+    backend = make_sim("pen", seed)
+    watch = PenWatch()
+    text = SPIN.replace("NODE", node).replace("EXTRA", extra)
+    result, board = run_yaml(text, backend, observers=[watch])
+    return result, watch, board
+
+
+@pytest.mark.slow
+def test_set_object_twist_spins_the_pen_near_the_commanded_rate(sim_calibrated):
+    """Open loop, the half-width is the base joints' alone: the gel's indentation
+    (about 0.3 mm of a 4-6 mm radius) makes the pen a few per cent slow."""
+    result, watch, _ = spin_pen("set_object_twist")
+    assert result.outcome == "success", result.message
+    assert 0.85 * 6.0 < watch.rate_rad_s < 1.0 * 6.0
+
+
+@pytest.mark.slow
+def test_hold_contact_centred_spins_at_the_rate_and_keeps_the_pen_up(sim_calibrated):
+    """With touch the indentation is added to the half-width, and the contact stays centred."""
+    result, watch, board = spin_pen("hold_contact_centred", ", centre: around")
+    assert result.outcome == "success", result.message
+    assert watch.rate_rad_s == pytest.approx(6.0, rel=0.06)
+    heights = np.array(watch.heights_m)
+    assert heights.max() - heights.min() < 0.002
+    assert board.get("/object/axis_rad") is not None
+
+
+@pytest.mark.slow
+def test_hold_contact_centred_fails_when_nothing_is_felt(sim_calibrated):
+    backend = make_sim("empty", 0)
+    text = """
+        version: 1
+        main: t
+        trees:
+          t:
+            hold_contact_centred: {rotation_rad_s: [0.0, 2.0, 0.0], lost_after_s: 0.3}
+    """
+    result, _ = run_yaml(text, backend)
+    assert result.outcome == "failure"
+    assert "lost the object" in result.message

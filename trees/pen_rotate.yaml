@@ -1,0 +1,30 @@
+# Spin a pen about its long axis at a commanded rate (the paper's cylindrical object rotation).
+#
+# The pen lies on two posts between the open fingers, its axis along the rollers'. The hand
+# grasps and lifts it, then both rollers turn the same way so the pen spins in place. Left
+# alone it creeps along the fingers under its weight and falls out; here the sensed contact
+# is held at the middle of both sensing patches, correcting the rolling from touch. The
+# pen's radius, which sets the roller speed for the commanded rate, is the base joints'
+# half-width plus the gel's sensed indentation.
+version: 1
+main: pen_rotate
+scene: pen
+scorer: pen_rotate
+description: spin a grasped pen at a commanded rate, holding the contact centred by touch
+blackboard:
+  grip_force_n: 5.0
+  lift_offset_m: [0.0, 0.0, 0.02]
+  spin_rad_s: [0.0, 6.0, 0.0]   # about the pen's axis, y of frame O
+  spin_duration_s: 8.0
+trees:
+  pen_rotate:
+    sequence:
+      children:
+        - grasp: {force_n: "{grip_force_n}", timeout_s: 2.0}
+        - move_linear: {name: lift, offset_m: "{lift_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
+        - hold_contact_centred:
+            name: spin
+            rotation_rad_s: "{spin_rad_s}"
+            centre: around
+            duration_s: "{spin_duration_s}"
+        - stop_rollers: {}
