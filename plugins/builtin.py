@@ -8,6 +8,7 @@ from .arm_moves import MoveLinear, RotateWrist
 from .grip import Grasp, Release
 from .object_motion import HoldContactCentred, SetObjectTwist
 from .rolling import Pivot, Roll, StopRollers
+from .shear_control import ReactiveRoller, TrackShear
 from .tactile_events import ContactDetected, WatchShearTransient
 from .timing import Wait
 
@@ -24,6 +25,8 @@ NODE_TYPES = (
     WatchShearTransient,
     SetObjectTwist,
     HoldContactCentred,
+    TrackShear,
+    ReactiveRoller,
 )
 
 

@@ -16,6 +16,8 @@ blackboard:
   lift_offset_m: [0.0, 0.0, 0.02]
   spin_rad_s: [0.0, 6.0, 0.0]   # about the pen's axis, y of frame O
   spin_duration_s: 8.0
+  centre_gain_1_s: 4.0          # correcting velocity per metre the contact is off centre
+  centre_integral_gain_1_s2: 4.0
 trees:
   pen_rotate:
     sequence:
@@ -26,5 +28,7 @@ trees:
             name: spin
             rotation_rad_s: "{spin_rad_s}"
             centre: around
+            gain_1_s: "{centre_gain_1_s}"
+            integral_gain_1_s2: "{centre_integral_gain_1_s2}"
             duration_s: "{spin_duration_s}"
         - stop_rollers: {}

@@ -11,6 +11,7 @@ import re
 
 # Parameter-name suffix -> canonical unit. Longest suffix wins.
 SUFFIX_UNITS: dict[str, str] = {
+    "_rad_s_n": "rad/s/N",  # an admittance: speed per newton
     "_rad_s2": "rad/s^2",
     "_rad_s": "rad/s",
     "_rad": "rad",

@@ -1,0 +1,134 @@
+"""track_shear holds the felt shear at its target by the grip force; reactive_roller yields
+to what pulls on its roller."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from py_trees.common import Status
+
+from trrg_bt.drivers.mock.config import TactileConfig, TactileScript
+from trrg_bt.drivers.sim.harness import make_sim
+from trrg_bt.params import ParamValueError
+from trrg_bt.plugins.shear_control import TrackShear, felt_shear_n
+from trrg_bt.tactile import TactileFrame
+from trrg_bt.testing import run_yaml
+
+QUIET_TACTILE = TactileConfig(phase_s=0.0, latency_s=0.02)  # frames at k/30 s, no noise
+
+
+class Sampler:
+    """Run observer: finger A's felt shear, both rollers' speeds and the grip force limit
+    while the named node runs."""
+
+    def __init__(self, node: str):
+        self.node, self.rows = node, []
+
+    def on_start(self, run):
+        pass
+
+    def on_tick(self, run):
+        running = [n for n in run.tree.nodes if n.path.endswith(self.node)]
+        if not running or running[0].behaviour.status != Status.RUNNING:
+            return
+        frame = run.context.blackboard.get("/tactile/A")
+        state = run.backend.devices.hand.state
+        command = run.backend.devices.hand.pending
+        self.rows.append(
+            (
+                run.now_s,
+                None if frame is None or not frame.contact else frame.shear_n,
+                state.fingers["A"].roller_velocity_rad_s,
+                state.fingers["B"].roller_velocity_rad_s,
+                command.fingers["A"].grip_force_limit_n,
+            )
+        )
+
+    def on_end(self, run, result):
+        pass
+
+
+def test_felt_shear_components():
+    frame = TactileFrame("A", 0.0, 0, contact=True, shear_n=(0.3, -0.4))
+    assert felt_shear_n(frame, "magnitude") == pytest.approx(0.5)
+    assert felt_shear_n(frame, "along") == pytest.approx(0.3)
+    assert felt_shear_n(frame, "around") == pytest.approx(-0.4)
+
+
+def test_track_shear_refuses_a_force_range_upside_down():
+    with pytest.raises(ParamValueError, match="min_force_n"):
+        TrackShear.Params(target_n=1.0, min_force_n=10.0, max_force_n=5.0)
+
+
+HOLD_SHEAR = """
+    version: 1
+    main: t
+    trees:
+      t:
+        track_shear: {finger: A, target_n: TARGET, duration_s: 3.0, min_force_n: 0.5}
+"""
+SLIDING_FRICTION = 0.25  # the scripted cable: shear = friction x grip force
+
+
+@pytest.mark.parametrize("target_n", [0.5, 2.0])
+def test_track_shear_brings_a_sliding_shear_to_its_target(mock_backend, target_n):
+    """Something slides between the rollers with its shear proportional to the grip (a
+    cable pulled through them): the grip force settles where the shear is the target,
+    below the starting 4 N for a small target and above it for a large one."""
+    holder = {}
+
+    def sliding_shear_n(time_s: float) -> tuple[float, float]:
+        grip_n = holder["backend"].devices.hand.pending.fingers["A"].grip_force_limit_n
+        return (0.0, SLIDING_FRICTION * grip_n)
+
+    script = TactileScript(normal_force_n=lambda t: 4.0, shear_n=sliding_shear_n)
+    backend = mock_backend("empty", tactile=QUIET_TACTILE, scripts={"A": script})
+    holder["backend"] = backend
+    hand = backend.devices.hand
+    hand.read()
+    for finger in ("A", "B"):
+        hand.finger(finger).command_grip(0.0, 4.0)
+    sampler = Sampler("t")
+    result, _ = run_yaml(HOLD_SHEAR.replace("TARGET", str(target_n)), backend, observers=[sampler])
+    assert result.outcome == "success", result.message
+    final_force_n = sampler.rows[-1][4]
+    assert final_force_n == pytest.approx(target_n / SLIDING_FRICTION, rel=0.05)
+    assert sampler.rows[-1][1][1] == pytest.approx(target_n, rel=0.05)
+
+
+def test_track_shear_fails_when_nothing_is_felt(mock_backend):
+    backend = mock_backend("empty", tactile=QUIET_TACTILE)
+    result, _ = run_yaml(HOLD_SHEAR.replace("TARGET", "1.0"), backend)
+    assert result.outcome == "failure"
+    assert "no contact on finger A" in result.message
+
+
+@pytest.mark.slow
+def test_a_reactive_roller_turns_with_the_pen_the_other_roller_spins(sim_calibrated):
+    """B spins the pen; A, reactive, is dragged round by it and keeps the pen in the hand
+    (a locked A would make the pen slip on one roller)."""
+    sampler = Sampler("reactive_roller")
+    text = """
+        version: 1
+        main: t
+        trees:
+          t:
+            sequence:
+              children:
+                - grasp: {force_n: 5.0, timeout_s: 2.0}
+                - move_linear: {offset_m: [0.0, 0.0, 0.02], speed_m_s: 0.05, timeout_s: 3.0}
+                - parallel:
+                    policy: success_on_one
+                    children:
+                      - roll: {finger: B, speed_rad_s: 2.0, duration_s: 2.0}
+                      - reactive_roller: {finger: A, admittance_rad_s_n: 8.0}
+    """
+    backend = make_sim("pen", 0)
+    result, _ = run_yaml(text, backend, observers=[sampler])
+    assert result.outcome == "success", result.message
+    settled = [row for row in sampler.rows if row[0] >= sampler.rows[0][0] + 0.5]
+    a_speed = np.mean([row[2] for row in settled])
+    assert 1.0 < a_speed < 3.0  # with B's 2 rad/s, same sense: the pen spins between them
+    assert all(row[1] is not None for row in settled[-20:])  # still felt: not dropped
+    truth = backend.ground_truth()
+    assert truth.contacts_between("pen", "A_roller") and truth.contacts_between("pen", "B_roller")
