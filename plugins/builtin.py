@@ -6,7 +6,7 @@ from trrg_bt.hookspecs import hookimpl
 
 from .arm_moves import MoveLinear, RotateWrist
 from .grip import Grasp, Release
-from .object_motion import HoldContactCentred, SetObjectTwist
+from .object_motion import HoldContactCentred, ScrewObject, SetObjectTwist
 from .rolling import Pivot, Roll, StopRollers
 from .shear_control import ReactiveRoller, TrackShear
 from .tactile_events import ContactDetected, WatchShearTransient
@@ -25,6 +25,7 @@ NODE_TYPES = (
     WatchShearTransient,
     SetObjectTwist,
     HoldContactCentred,
+    ScrewObject,
     TrackShear,
     ReactiveRoller,
 )

@@ -22,13 +22,16 @@ from trrg_bt.contact_kinematics import (
     FingerContact,
     ObjectTwist,
     finger_commands,
+    object_twist,
     roller_axis,
     surface_direction,
 )
 from trrg_bt.hal import FINGERS, PIVOT_LIMIT_RAD, HandState
 from trrg_bt.node import Port
 from trrg_bt.params import ParamValueError, param
+from trrg_bt.roller_geometry import RollerGeometry
 from trrg_bt.tactile import TactileFrame, tactile_key
+from trrg_bt.trajectory import WaypointPath
 
 from .base import HAND_STATE, TimedAction, hand_state, run_ends
 
@@ -40,6 +43,8 @@ TACTILE_PORTS = {
 }
 CENTRE_CHOICES = ("both", "around", "along")
 MIN_HALF_WIDTH_M = 0.0005  # thinner than this the object is not between the rollers
+ROLLER = RollerGeometry()  # the paper's barrel
+MIN_SWING_COSINE = 0.5  # beyond a 60 deg swing the rollers barely turn the object
 
 
 class SetObjectTwist(TimedAction):
@@ -120,10 +125,7 @@ class SetObjectTwist(TimedAction):
     def half_width_m(self, state: HandState) -> float:
         """The object's half-width at the contacts: the base joints put the roller surfaces
         this far from the hand's mid-plane on average."""
-        fingers = state.fingers
-        return max(
-            MIN_HALF_WIDTH_M, (fingers["A"].grip_position_m + fingers["B"].grip_position_m) / 2
-        )
+        return _half_width_m(state)
 
     def contacts(self, state: HandState) -> dict[str, FingerContact]:
         d_m = self.half_width_m(state)
@@ -166,6 +168,12 @@ class HoldContactCentred(SetObjectTwist):
         lost_after_s: float = param(
             "FAILURE when neither roller has felt contact for this long", 0.3, range=(0.0, None)
         )
+        swing_compensation: bool = param(
+            "for a long object (a pen) whose felt long axis has swung off the rollers' axes by"
+            " an angle a about the grasp axis: roll 1/cos(a) faster (the rollers then move"
+            " its surface slower by cos(a)), so it still turns at the commanded rate",
+            False,
+        )
 
     inputs = (HAND_STATE, TACTILE_PORTS["A"], TACTILE_PORTS["B"])
     outputs = (
@@ -176,7 +184,8 @@ class HoldContactCentred(SetObjectTwist):
         ),
     )
     offset_integral_m_s: np.ndarray
-    axis_angle_rad: float
+    axis_angle_rad: float  # the felt long axis about frame O's x, from its y
+    swing_rad: float  # ... and from the rollers' axes
     last_contact_s: float
     offset_m: np.ndarray  # the latest sensed offset (y, z in frame O), for feedback
     indentation_m: float
@@ -187,6 +196,7 @@ class HoldContactCentred(SetObjectTwist):
         self.offset_m = np.zeros(2)
         self.indentation_m = 0.0
         self.axis_angle_rad = 0.0
+        self.swing_rad = 0.0
         self.last_contact_s = self.elapsed_s()
 
     def frames(self) -> dict[str, TactileFrame]:
@@ -227,6 +237,11 @@ class HoldContactCentred(SetObjectTwist):
             felt_axis_angle_rad(f, frame, state.fingers[f].pivot_rad) for f, frame in frames.items()
         ]
         self.axis_angle_rad = float(np.mean(angles))
+        swings = [
+            _folded(angle - _roller_axis_angle_rad(f, state.fingers[f].pivot_rad))
+            for f, angle in zip(frames, angles, strict=True)
+        ]
+        self.swing_rad = float(np.mean(swings))
         self.write("object_axis_rad", self.axis_angle_rad)
         return None
 
@@ -238,7 +253,10 @@ class HoldContactCentred(SetObjectTwist):
             correction *= p.max_correction_m_s / speed
         linear = np.array(p.translation_m_s, float)
         linear[1:] += correction
-        return ObjectTwist(p.rotation_rad_s, tuple(linear))
+        angular = np.array(p.rotation_rad_s, float)
+        if p.swing_compensation:
+            angular[1] /= max(MIN_SWING_COSINE, math.cos(self.swing_rad))
+        return ObjectTwist(tuple(angular), tuple(linear))
 
     def half_width_m(self, state: HandState) -> float:
         """The base joints' half-width plus the gel's sensed indentation."""
@@ -251,6 +269,12 @@ class HoldContactCentred(SetObjectTwist):
             f" ({offset_mm[0]:+.1f}, {offset_mm[1]:+.1f}) mm (y, z); long axis at"
             f" {math.degrees(self.axis_angle_rad):+.1f} deg"
         )
+
+
+def _half_width_m(state: HandState) -> float:
+    """The object's half-width as the base joints measure it."""
+    fingers = state.fingers
+    return max(MIN_HALF_WIDTH_M, (fingers["A"].grip_position_m + fingers["B"].grip_position_m) / 2)
 
 
 def contact_offset_m(finger: str, frame: TactileFrame, pivot_rad: float, centre: str) -> np.ndarray:
@@ -276,12 +300,18 @@ def felt_axis_angle_rad(finger: str, frame: TactileFrame, pivot_rad: float) -> f
     d_col, d_row = frame.contact_axes[0]
     along, around = float(d_col), -float(d_row)  # image rows run against `around`
     line = along * roller_axis(finger, pivot_rad) - around * surface_direction(finger, pivot_rad)
-    angle = math.atan2(line[2], line[1])
-    if angle > math.pi / 2:
-        angle -= math.pi
-    elif angle <= -math.pi / 2:
-        angle += math.pi
-    return angle
+    return _folded(math.atan2(line[2], line[1]))
+
+
+def _roller_axis_angle_rad(finger: str, pivot_rad: float) -> float:
+    """The roller's axis as an angle about frame O's x from its y, within +-90 deg."""
+    axis = roller_axis(finger, pivot_rad)
+    return _folded(math.atan2(axis[2], axis[1]))
+
+
+def _folded(angle_rad: float) -> float:
+    """An undirected line's angle, within [-90, 90) deg."""
+    return (angle_rad + math.pi / 2) % math.pi - math.pi / 2
 
 
 def _indentation_m(frame: TactileFrame) -> float:
@@ -289,3 +319,159 @@ def _indentation_m(frame: TactileFrame) -> float:
     if frame.depth_mm is None or frame.depth_mm.size == 0:
         return 0.0
     return float(np.max(frame.depth_mm)) / 1000.0
+
+
+class ScrewObject(TimedAction):
+    """Screw the object along the rollers' axes through waypoints, tracking where it has got."""
+
+    type_name = "screw_object"
+
+    @dataclass(frozen=True)
+    class Params:
+        waypoints_m: tuple[float, ...] = param(
+            "positions to visit along frame O's y, from where the object is at the start"
+        )
+        pitch_m_per_rad: float = param(
+            "advance per radian of turn about y (crossed rollers: half-width x tan(pivot));"
+            " .inf slides without turning",
+            range=(0.0, None),
+        )
+        speed_m_s: float = param("speed along the path", 0.005, range=(0.0, 0.05))
+        use_touch: bool = param(
+            "track the object from the rollers' measured motion, with the felt contacts"
+            " giving the rolling radii and the half-width; false: the open-loop twin, which"
+            " only counts on the commanded motion",
+            True,
+        )
+        position_gain_1_s: float = param(
+            "correcting speed per metre the tracked position is off the path",
+            3.0,
+            range=(0.0, 50.0),
+        )
+        max_correction_m_s: float = param("largest correcting speed", 0.005, range=(0.0, 0.05))
+        lost_after_s: float = param(
+            "FAILURE when neither roller has felt contact for this long", 0.3, range=(0.0, None)
+        )
+
+        def __post_init__(self) -> None:
+            if not self.waypoints_m:
+                raise ParamValueError("waypoints_m needs at least one position")
+            if self.pitch_m_per_rad == 0.0:
+                raise ParamValueError(
+                    "pitch_m_per_rad 0 turns without advancing: use set_object_twist to spin"
+                )
+            if self.speed_m_s <= 0.0:
+                raise ParamValueError("speed_m_s must be above 0")
+
+    inputs = (HAND_STATE, TACTILE_PORTS["A"], TACTILE_PORTS["B"])
+    outputs = (
+        Port(
+            "position_m",
+            "where the object has got along frame O's y, from the start (m)",
+            "/object/position_m",
+        ),
+    )
+    path: WaypointPath
+    position_m: float
+    last_contact_s: float
+    pivot_commands_rad: dict[str, float]
+    commanded_m_s: float
+
+    def start(self) -> None:
+        p = self.params
+        self.path = WaypointPath.through(p.waypoints_m, p.speed_m_s)
+        self.position_m = 0.0
+        self.commanded_m_s = 0.0
+        self.last_contact_s = 0.0
+        state = hand_state(self)
+        self.pivot_commands_rad = {f: state.fingers[f].pivot_rad for f in FINGERS}
+
+    def felt_contacts(self, state: HandState) -> dict[str, FingerContact] | None:
+        """Both contacts with the half-width (base joints plus indentation) and the felt
+        latitudes; None if neither roller feels the object."""
+        frames = {}
+        for finger, port in TACTILE_PORTS.items():
+            frame: TactileFrame | None = self.read(port.name)
+            if frame is not None and frame.contact and not frame.quality.stale:
+                frames[finger] = frame
+        if not frames:
+            return None
+        indentation_m = float(np.mean([_indentation_m(f) for f in frames.values()]))
+        d_m = _half_width_m(state) + indentation_m
+        u_max = ROLLER.u_max
+        latitudes = {
+            f: max(-u_max, min(u_max, frame.contact_centroid_mm[0] / 1000.0 / ROLLER.r0_m))
+            for f, frame in frames.items()
+        }
+        mean_u = float(np.mean(list(latitudes.values())))
+        return {f: FingerContact(d_m, latitudes.get(f, mean_u)) for f in FINGERS}
+
+    def update(self) -> Status:
+        assert self.ctx is not None
+        p = self.params
+        state = hand_state(self)
+        now_s = self.elapsed_s()
+        dt_s = 1.0 / self.ctx.rate_hz
+        if p.use_touch:
+            contacts = self.felt_contacts(state)
+            if contacts is None:
+                if now_s - self.last_contact_s >= p.lost_after_s:
+                    self.feedback_message = (
+                        f"lost the object: no contact on either roller for {p.lost_after_s:g} s"
+                    )
+                    return Status.FAILURE
+                contacts = {f: FingerContact(_half_width_m(state)) for f in FINGERS}
+            else:
+                self.last_contact_s = now_s
+            moved = object_twist(
+                {f: state.fingers[f].roller_velocity_rad_s for f in FINGERS},
+                {f: state.fingers[f].pivot_rad for f in FINGERS},
+                contacts,
+            )
+            self.position_m += float(moved.linear[1]) * dt_s  # forward kinematics
+        else:
+            contacts = {f: FingerContact(_half_width_m(state)) for f in FINGERS}
+            self.position_m += self.commanded_m_s * dt_s  # dead reckoning
+        self.write("position_m", self.position_m)
+        wanted_m = self.path.position_m(now_s)
+        speed_m_s = self.path.velocity_m_s(now_s)
+        if p.use_touch:
+            correction = p.position_gain_1_s * (wanted_m - self.position_m)
+            speed_m_s += max(-p.max_correction_m_s, min(p.max_correction_m_s, correction))
+        if now_s >= self.path.duration_s:
+            self.feedback_message = (
+                f"at {self.position_m * 1000:+.1f} mm (last waypoint"
+                f" {p.waypoints_m[-1] * 1000:+.1f} mm)"
+            )
+            return Status.SUCCESS
+        try:
+            targets = finger_commands(
+                screw_twist(speed_m_s, p.pitch_m_per_rad), contacts, self.pivot_commands_rad
+            )
+        except ValueError as error:
+            self.feedback_message = f"cannot screw the object that way: {error}"
+            return Status.FAILURE
+        self.commanded_m_s = speed_m_s
+        for finger, target in targets.items():
+            if speed_m_s != 0.0:
+                self.pivot_commands_rad[finger] = target.pivot_rad
+            handle = self.ctx.hand.finger(finger)
+            handle.command_pivot(self.pivot_commands_rad[finger])
+            handle.command_roller_velocity(target.roller_velocity_rad_s)
+        self.feedback_message = (
+            f"at {self.position_m * 1000:+.1f} mm, path at {wanted_m * 1000:+.1f} mm"
+        )
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        if self.ctx is None or not run_ends(self, new_status):
+            return
+        for finger in FINGERS:
+            self.ctx.hand.finger(finger).command_roller_velocity(0.0)
+
+
+def screw_twist(speed_m_s: float, pitch_m_per_rad: float) -> ObjectTwist:
+    """Advance along y at `speed_m_s`, turning about y by 1/pitch per metre."""
+    if math.isinf(pitch_m_per_rad):
+        return ObjectTwist.translation("y", speed_m_s)
+    return ObjectTwist.screw("y", speed_m_s / pitch_m_per_rad, pitch_m_per_rad)

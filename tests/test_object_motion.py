@@ -9,13 +9,16 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
+from trrg_bt.contact_kinematics import FingerContact, finger_commands
 from trrg_bt.drivers.sim.harness import make_sim
 from trrg_bt.params import ParamValueError
 from trrg_bt.plugins.object_motion import (
     HoldContactCentred,
+    ScrewObject,
     SetObjectTwist,
     contact_offset_m,
     felt_axis_angle_rad,
+    screw_twist,
 )
 from trrg_bt.rotations import rotation_vector
 from trrg_bt.tactile import TactileFrame
@@ -153,3 +156,37 @@ def test_hold_contact_centred_fails_when_nothing_is_felt(sim_calibrated):
     result, _ = run_yaml(text, backend)
     assert result.outcome == "failure"
     assert "lost the object" in result.message
+
+
+# --- screw_object ----------------------------------------------------------------------
+def test_a_screw_twist_advances_by_the_pitch_per_radian_and_slides_at_infinite_pitch():
+    twist = screw_twist(0.004, 0.008)
+    assert twist.linear_m_s == pytest.approx((0.0, 0.004, 0.0))
+    assert twist.angular_rad_s == pytest.approx((0.0, 0.5, 0.0))
+    slide = screw_twist(0.004, math.inf)
+    assert slide.angular_rad_s == (0.0, 0.0, 0.0) and slide.linear_m_s[1] == 0.004
+
+
+def test_the_pitch_sets_the_cross_angle_from_zero_to_ninety_degrees():
+    """Crossed rollers screw with pitch d tan(pivot): a pitch equal to the half-width wants
+    45 deg, a pure slide 90 deg (both pivots at the same HAL angle)."""
+    d_m = 0.025
+    contacts = {f: FingerContact(d_m) for f in ("A", "B")}
+    here = {"A": 0.0, "B": 0.0}
+    for pitch, degrees in ((d_m, 45.0), (d_m * math.tan(math.radians(10)), 10.0)):
+        targets = finger_commands(screw_twist(0.004, pitch), contacts, here)
+        assert [math.degrees(t.pivot_rad) for t in targets.values()] == pytest.approx([degrees] * 2)
+    slide = finger_commands(screw_twist(0.004, math.inf), contacts, here)
+    assert [abs(math.degrees(t.pivot_rad)) for t in slide.values()] == pytest.approx([90.0] * 2)
+
+
+@pytest.mark.parametrize(
+    "params, message",
+    [
+        ({"waypoints_m": (), "pitch_m_per_rad": 0.01}, "waypoints_m"),
+        ({"waypoints_m": (0.01,), "pitch_m_per_rad": 0.0}, "set_object_twist"),
+    ],
+)
+def test_screw_object_refuses_paths_it_cannot_follow(params, message):
+    with pytest.raises(ParamValueError, match=message):
+        ScrewObject.Params(**params)

@@ -1,4 +1,5 @@
-"""Every tree shipped in trees/ runs to success on the mock; card_pick judged by ground truth."""
+"""Every tree shipped in trees/ runs: to success on the mock where the mock has its scene,
+and every task tree on the simulator, judged by its scorer from ground truth."""
 
 from __future__ import annotations
 
@@ -9,15 +10,44 @@ import pytest
 from trrg_bt.launch import LaunchOptions, launch, load_tree, make_backend, make_sensors
 from trrg_bt.plugin_manager import load_plugins
 from trrg_bt.runner import RunConfig, run_tree
+from trrg_bt.trials import run_trials
 
 TREES = Path(__file__).parents[1] / "trees"
 RUNNABLE = sorted(p for p in TREES.rglob("*.yaml") if "lib" not in p.relative_to(TREES).parts)
+PLUGINS = load_plugins()
+TREE_FILES = {p: load_tree(p, PLUGINS) for p in RUNNABLE}
+ON_THE_MOCK = [
+    p
+    for p, t in TREE_FILES.items()
+    if t.scene is None or "mock" in PLUGINS.scenes[t.scene].builders
+]
+TASKS = [p for p, t in TREE_FILES.items() if t.scorer is not None]
 
 
-@pytest.mark.parametrize("path", RUNNABLE, ids=lambda p: str(p.relative_to(TREES)))
+def tree_id(path: Path) -> str:
+    return str(path.relative_to(TREES))
+
+
+def test_every_tree_runs_somewhere():
+    assert set(ON_THE_MOCK) | set(TASKS) == set(RUNNABLE)
+
+
+@pytest.mark.parametrize("path", ON_THE_MOCK, ids=tree_id)
 def test_tree_runs_to_success(path):
     result = launch(LaunchOptions(tree=path, backend="mock", timeout_s=30.0))
     assert result.outcome == "success", f"{result.failing_path}: {result.message}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", TASKS, ids=tree_id)
+def test_task_tree_runs_on_the_simulator_and_closed_loop_ones_succeed(path, sim_calibrated):
+    """Seed 1 of each task on the simulator, judged by the tree's scorer; an open-loop
+    twin need only run (docs/results.md has their rates over 20 seeds)."""
+    (trial,) = run_trials(path, [1], plugins=PLUGINS).results
+    assert trial.error is None, trial.error
+    assert trial.outcome in ("success", "failure"), trial.message
+    if not path.stem.endswith("open_loop"):
+        assert trial.success, trial.detail
 
 
 def run_card_pick(seed: int, sets: dict | None = None):

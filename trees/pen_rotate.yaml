@@ -13,7 +13,7 @@ scorer: pen_rotate
 description: spin a grasped pen at a commanded rate, holding the contact centred by touch
 blackboard:
   grip_force_n: 5.0
-  lift_offset_m: [0.0, 0.0, 0.02]
+  lift_offset_m: [0.0, 0.0, 0.05]   # clear of the posts as the pen swings about the grasp axis
   spin_rad_s: [0.0, 6.0, 0.0]   # about the pen's axis, y of frame O
   spin_duration_s: 8.0
   centre_gain_1_s: 4.0          # correcting velocity per metre the contact is off centre
@@ -30,5 +30,6 @@ trees:
             centre: around
             gain_1_s: "{centre_gain_1_s}"
             integral_gain_1_s2: "{centre_integral_gain_1_s2}"
+            swing_compensation: true
             duration_s: "{spin_duration_s}"
         - stop_rollers: {}
