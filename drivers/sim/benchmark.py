@@ -29,11 +29,12 @@ class Figure:
     loop: str
     steps_per_s_cpu: float
     steps_per_s_wall: float
+    timestep_s: float
 
     @property
     def realtime_factor_wall(self) -> float:
-        """Simulated seconds per wall-clock second (1 ms physics steps)."""
-        return self.steps_per_s_wall / 1000.0
+        """Simulated seconds per wall-clock second."""
+        return self.steps_per_s_wall * self.timestep_s
 
 
 def spinning_pen(seed: int) -> SimBackend:
@@ -59,8 +60,9 @@ SCENARIOS: dict[str, Callable[[int], SimBackend]] = {"pen": spinning_pen, "card_
 
 def measure(scene: str, seconds: float, seed: int = 0) -> list[Figure]:
     """Both loops on a fresh scenario each, `seconds` of simulated time per loop."""
-    steps = round(seconds / 0.001)
     backend = SCENARIOS[scene](seed)
+    timestep_s = float(backend.model.opt.timestep)
+    steps = round(seconds / timestep_s)
     cpu, wall = time.process_time(), time.perf_counter()
     tick(backend, seconds)
     ticked = Figure(
@@ -68,6 +70,7 @@ def measure(scene: str, seconds: float, seed: int = 0) -> list[Figure]:
         "runner loop, 100 Hz ticks",
         steps / (time.process_time() - cpu),
         steps / (time.perf_counter() - wall),
+        timestep_s,
     )
     backend = SCENARIOS[scene](seed)
     model, data = backend.model, backend.data
@@ -78,6 +81,7 @@ def measure(scene: str, seconds: float, seed: int = 0) -> list[Figure]:
         "mj_step alone",
         steps / (time.process_time() - cpu),
         steps / (time.perf_counter() - wall),
+        timestep_s,
     )
     return [ticked, raw]
 

@@ -155,6 +155,13 @@ class CardDeckConfig:
     Contacts take the larger friction of the two geoms, so card-card friction is the
     larger of two cards' values and roller-card friction the roller's (higher) value.
     The block keeps the deck top above finger B, which hangs over the bare table.
+
+    Card-card contacts use `card_solref` (the cards' solmix is 0, so a card's contact
+    with anything else keeps the other geom's settings): a rigid card pinched at its edge
+    is a lever whose far end, 80 mm out, moves as a ~0.5 g mass; the default 4 ms time
+    constant lets it sink further into the card below than a card is thick, and MuJoCo's
+    box-box test then pushes it out of the far side (cards pass through each other). The
+    scene also needs a 0.5 ms timestep (scenes.DECK_TIMESTEP_S); docs/simulator.md.
     """
 
     n_cards: int = 6
@@ -162,6 +169,7 @@ class CardDeckConfig:
     card_thickness_m: float = 0.0003
     card_mass_kg: float = 0.0018
     card_frictions: tuple[float, ...] = (0.25,) * 6  # per card, top first
+    card_solref: tuple[float, float] = (0.002, 1.0)  # card-card contacts: 4 timesteps of 0.5 ms
     center_m: Vector2 = (0.4945, 0.0)
     yaw_rad: float = 0.0
     base_height_m: float = 0.006  # static block under the free cards (20 cards' worth)

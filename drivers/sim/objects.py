@@ -136,6 +136,7 @@ def _deck(deck: CardDeckConfig, table_z_m: float) -> ObjectMjcf:
             f' {_friction(deck.base_friction)} rgba="0.8 0.8 0.85 1"/>'
         )
     bottom_z_m = table_z_m + deck.base_height_m
+    # solmix 0: card_solref sets card-card contacts only (see CardDeckConfig)
     for i in range(deck.n_cards):
         z = bottom_z_m + (deck.n_cards - i - 0.5) * deck.card_thickness_m
         shade = 0.95 - 0.05 * (i % 2)
@@ -143,7 +144,8 @@ def _deck(deck: CardDeckConfig, table_z_m: float) -> ObjectMjcf:
             f'<body name="card_{i}" pos="{fmt(cx, cy, z)}" quat="{fmt(*quat)}">'
             f'<freejoint name="card_{i}"/>'
             f'<geom name="card_{i}" type="box" size="{fmt(*half)}" mass="{fmt(deck.card_mass_kg)}"'
-            f' {_friction(deck.card_frictions[i])} rgba="{shade} {shade} 0.9 1"/>'
+            f' {_friction(deck.card_frictions[i])} solref="{fmt(*deck.card_solref)}" solmix="0"'
+            f' rgba="{shade} {shade} 0.9 1"/>'
             f"</body>"
         )
         names.append(f"card_{i}")

@@ -66,6 +66,9 @@ DECK_START_GRIP_M = 0.01  # both fingers: a 20 mm gap round the deck's edge
 DECK_APPROACH_M = 0.037  # roller contact lines this far in from the cards' edge after reaching
 DECK_PINCH_INSET_M = 0.007  # ... minus this: where the rollers pinch the cards
 DECK_ROLLERS_X_M = 0.45  # the roller centres' x at the start
+# A pinched rigid card is a lever: a far-end contact that opens for one step lets ~0.3 N
+# fling the far end (~0.5 g) by F dt^2 / m, 0.6 mm at 1 ms, through a 0.3 mm card.
+DECK_TIMESTEP_S = 0.0005
 
 # sphere
 SPHERE_RADIUS_RANGE_M = (0.020, 0.030)
@@ -216,6 +219,7 @@ def build_card_deck(rng: np.random.Generator) -> SimSceneConfig:
         scene="card_deck",
         tcp_pose=Pose(tuple(float(v) for v in tcp), rotation_rad),
         grip_start_m=(DECK_START_GRIP_M, DECK_START_GRIP_M),
+        contact=replace(base.contact, timestep_s=DECK_TIMESTEP_S),
         objects=(deck,),
     )
 
@@ -486,7 +490,8 @@ SCENES = (
         "4-8 cards (88.9 x 63.5 x 0.3 mm, 1.6-2.0 g) on a 60 mm stand, their near edge"
         " overhanging it by 36 mm (position +-3 mm along, +-5 mm across, yaw +-5 deg), card"
         " friction 0.15-0.30 per card below the roller's 1.0-1.4; the hand on its side, A"
-        " below and B above the cards' edge, 37 mm short of pinching it 7 mm deep.",
+        " below and B above the cards' edge, 37 mm short of pinching it 7 mm deep; 0.5 ms"
+        " physics steps.",
         builders={"sim": build_card_deck},
     ),
     Scene(
