@@ -137,6 +137,7 @@ class TrialJob:
     sets: dict[str, Any]
     rate_hz: float
     timeout_s: float | None
+    scene: str | None = None  # None: the tree's
 
 
 def resolve_scorer(plugins: Plugins, tree, name: str | None = None) -> str:
@@ -174,6 +175,7 @@ def run_trials(
     rate_hz: float = 100.0,
     timeout_s: float | None = DEFAULT_TIMEOUT_S,
     plugins: Plugins | None = None,
+    scene: str | None = None,
     on_start: Callable[[TrialsReport], None] | None = None,
     on_result: Callable[[TrialResult], None] | None = None,
 ) -> TrialsReport:
@@ -199,9 +201,12 @@ def run_trials(
     built = load_tree(path, plugins, sets)
     name = resolve_scorer(plugins, built, scorer)
     workers = min(workers, len(seeds))
-    backend_name = _prepare(plugins, built, name, backend, seeds[0], rate_hz, workers > 1)
+    scene = scene or built.scene
+    backend_name = _prepare(plugins, built, name, backend, scene, seeds[0], rate_hz, workers > 1)
     where, values = str(path.resolve()), dict(sets or {})
-    jobs = [TrialJob(where, s, name, backend_name, values, rate_hz, timeout_s) for s in seeds]
+    jobs = [
+        TrialJob(where, s, name, backend_name, values, rate_hz, timeout_s, scene) for s in seeds
+    ]
     report = TrialsReport(str(tree), name, backend_name)
     if on_start is not None:
         on_start(report)
@@ -223,6 +228,7 @@ def _prepare(
     tree,
     scorer: str,
     backend_name: str | None,
+    scene: str | None,
     seed: int,
     rate_hz: float,
     calibrate: bool,
@@ -232,7 +238,7 @@ def _prepare(
     calibrates now, in one process, and the workers find the files made."""
     from trrg_bt.launch import make_backend, make_sensors
 
-    backend = make_backend(plugins, backend_name, tree.scene, seed, rate_hz)
+    backend = make_backend(plugins, backend_name, scene, seed, rate_hz)
     try:
         plugins.scorers[scorer](tree, backend)
         if calibrate:
@@ -256,6 +262,7 @@ def run_trial(job: TrialJob, plugins: Plugins | None = None) -> TrialResult:
     options = LaunchOptions(
         tree=Path(job.tree),
         backend=job.backend,
+        scene=job.scene,
         seed=job.seed,
         rate_hz=job.rate_hz,
         timeout_s=job.timeout_s,
@@ -467,6 +474,7 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--scorer", help="scorer to judge runs with (default: the tree's 'scorer')")
     parser.add_argument("--backend", help="backend to run on (default: sim if installed)")
+    parser.add_argument("--scene", help="scene to run in (default: the tree's 'scene')")
     parser.add_argument(
         "--set",
         action="append",
@@ -504,6 +512,7 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         seeds,
         scorer=args.scorer,
         backend=args.backend,
+        scene=args.scene,
         sets=sets,
         workers=workers,
         rate_hz=args.rate_hz,

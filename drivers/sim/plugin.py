@@ -25,8 +25,9 @@ def trrg_register_scenes(scenes):
 def trrg_register_scorers(scorers):
     from .scorers import card_pick_scorer
     from .screw_scorer import sphere_screw_scorer
-    from .spin_scorer import pen_rotate_scorer
+    from .spin_scorer import pen_rotate_scorer, planar_reorient_scorer
 
     scorers.add("card_pick", card_pick_scorer)
     scorers.add("pen_rotate", pen_rotate_scorer)
     scorers.add("sphere_screw", sphere_screw_scorer)
+    scorers.add("planar_reorient", planar_reorient_scorer)

@@ -1,0 +1,32 @@
+# Keep a flat object of unknown outline spinning about a horizontal axis (the paper's planar
+# object reorientation).
+#
+# The disc stands on two posts between the open fingers, its faces across the rollers'
+# axes; the rollers grasp its rim and turn it about their axes. Its outline is not round:
+# as it turns, the width the fingers grip changes and the contacts slide round the rollers
+# and off the grasp axis, pushing the disc out. Touch holds the contacts mid-patch, moving
+# the disc back along the fingers and along the rollers as they drift, and the half-width
+# (from the base joints and the indentation) sets the roller speed for the rate.
+version: 1
+main: planar_reorient
+scene: planar_ellipse
+scorer: planar_reorient
+description: keep a planar object of unknown outline spinning about a horizontal axis by touch
+blackboard:
+  grip_force_n: 5.0
+  lift_offset_m: [0.0, 0.0, 0.02]
+  spin_rad_s: [0.0, 3.0, 0.0]   # about the rollers' axes
+  spin_duration_s: 9.0          # 27 rad: over 4 turns
+  spin_turns: 3.0               # what the task asks for
+trees:
+  planar_reorient:
+    sequence:
+      children:
+        - grasp: {force_n: "{grip_force_n}", timeout_s: 2.0}
+        - move_linear: {name: lift, offset_m: "{lift_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
+        - hold_contact_centred:
+            name: spin
+            rotation_rad_s: "{spin_rad_s}"
+            centre: both
+            duration_s: "{spin_duration_s}"
+        - stop_rollers: {}
