@@ -91,6 +91,14 @@ def write_tree(tmp_path: Path, top: str = "", body: str = "{wait: {duration_s: 0
             "unknown backend 'sm' (did you mean 'sim'?)",
         ),
         ([CARD_PICK, "--seeds", "1", "--json", "/no/such/dir/r.json"], "'/no/such/dir' does not"),
+        (
+            [CARD_PICK, "--seeds", "1", "--scene", "card_dek"],
+            "unknown scene 'card_dek' (did you mean 'card_deck'?)",
+        ),
+        (
+            [CARD_PICK, "--seeds", "1", "--scene", "pen"],
+            "scorer 'card_pick' needs a scene with a card deck (card_deck); scene 'pen'",
+        ),
     ],
 )
 def test_bad_input_exits_2_without_traceback(capsys, args, message):
