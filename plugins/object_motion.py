@@ -102,7 +102,7 @@ class SetObjectTwist(TimedAction):
             handle.command_roller_velocity(target.roller_velocity_rad_s)
         p = self.params
         if p.duration_s is not None and self.timed_out(p.duration_s):
-            self.feedback_message = f"rolled the object for {p.duration_s:g} s"
+            self.feedback_message = self.finished_message()
             return Status.SUCCESS
         self.feedback_message = self.describe(targets)
         return Status.RUNNING
@@ -130,6 +130,9 @@ class SetObjectTwist(TimedAction):
     def contacts(self, state: HandState) -> dict[str, FingerContact]:
         d_m = self.half_width_m(state)
         return {finger: FingerContact(d_m) for finger in FINGERS}
+
+    def finished_message(self) -> str:
+        return f"rolled the object for {self.params.duration_s:g} s"
 
     def describe(self, targets) -> str:
         rollers = ", ".join(
@@ -261,6 +264,13 @@ class HoldContactCentred(SetObjectTwist):
     def half_width_m(self, state: HandState) -> float:
         """The base joints' half-width plus the gel's sensed indentation."""
         return super().half_width_m(state) + self.indentation_m
+
+    def finished_message(self) -> str:
+        """With the felt long axis (a pen's, from the contact's principal axis)."""
+        return (
+            f"{super().finished_message()}; its long axis at"
+            f" {math.degrees(self.axis_angle_rad):+.1f} deg from the rollers' axes at pivot 0"
+        )
 
     def describe(self, targets) -> str:
         offset_mm = self.offset_m * 1000

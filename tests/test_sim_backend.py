@@ -12,7 +12,7 @@ from trrg_bt.backend import BackendOptions
 from trrg_bt.drivers.sim import SimBackend, SimSceneConfig
 from trrg_bt.drivers.sim import scenes as sim_scenes
 from trrg_bt.drivers.sim.cameras import SimCamera, SimView
-from trrg_bt.drivers.sim.config import CameraTiming
+from trrg_bt.drivers.sim.config import CameraTiming, Poke
 from trrg_bt.drivers.sim.harness import make_sim, scene_config, tick
 from trrg_bt.errors import DriverFault
 from trrg_bt.hal import FINGERS, CameraFrame, Pose
@@ -285,3 +285,22 @@ def test_roller_history_refuses_times_it_does_not_hold():
         backend.roller_angles_at("A", 5.0)
     with pytest.raises(ValueError, match="no finger 'C'"):
         backend.roller_angles_at("C", 0.05)
+
+
+def test_a_poke_pushes_its_body_only_while_it_lasts():
+    """A pen resting on its posts, pushed up with more than its weight from 0.2 s to 0.3 s:
+    it leaves the posts during the poke and not before."""
+    backend = make_sim("pen", 0, pokes=(Poke("pen", 0.2, 0.1, (0.0, 0.0, 1.0)),))
+    rest_z = backend.ground_truth().objects["pen"].position_m[2]
+    tick(backend, 0.2)
+    assert backend.ground_truth().objects["pen"].position_m[2] == pytest.approx(rest_z, abs=2e-4)
+    tick(backend, 0.1)
+    pen = backend.ground_truth().objects["pen"]
+    assert pen.position_m[2] > rest_z + 0.005 and pen.linear_velocity_m_s[2] > 0.05
+    tick(backend, 0.01)
+    assert not backend.data.xfrc_applied.any()  # over: nothing pushes any more
+
+
+def test_a_poke_on_a_body_the_scene_lacks_is_refused():
+    with pytest.raises(ValueError, match="body 'cup'"):
+        make_sim("pen", 0, pokes=(Poke("cup", 0.2, 0.1, (0.0, 0.0, 1.0)),))

@@ -79,6 +79,7 @@ class SimBackend(Backend):
         self._events: list[str] = []  # faults the simulation caused
         self.started = False
         self.closed = False
+        self._poke_bodies = [_body_id(self.model, poke.body) for poke in config.pokes]
         self._arm_slices = (
             slice(self.scene.arm_qpos, self.scene.arm_qpos + 7),
             slice(self.scene.arm_dof, self.scene.arm_dof + 6),
@@ -145,6 +146,7 @@ class SimBackend(Backend):
             raise ValueError(f"time cannot go backwards (dt_s={dt_s})")
         end_s = self.clock.now_s() + dt_s
         timestep_s = self.model.opt.timestep
+        self._apply_pokes(self.clock.now_s())
         while True:
             capture_s, camera = self._next_capture_time()
             segment_end_s = min(end_s, capture_s)
@@ -182,6 +184,15 @@ class SimBackend(Backend):
             else:
                 mujoco.mj_step(model, data)
                 done += 1
+
+    def _apply_pokes(self, time_s: float) -> None:
+        """The scene's pushes active at `time_s`, held for this `step` (10 ms at 100 Hz)."""
+        if not self._poke_bodies:
+            return
+        self.data.xfrc_applied[self._poke_bodies, :] = 0.0
+        for poke, body_id in zip(self.config.pokes, self._poke_bodies, strict=True):
+            if poke.active(time_s):
+                self.data.xfrc_applied[body_id, :3] += poke.force_n
 
     def _next_capture_time(self) -> tuple[float, SimCamera | None]:
         best_s, best = math.inf, None
@@ -298,3 +309,10 @@ class SimBackend(Backend):
                 f"arm: protective stop at t={now_s:.2f} s: the hand pushed on the world with"
                 f" {force_n:.1f} N (limit {limit_n:g} N)"
             )
+
+
+def _body_id(model: mujoco.MjModel, name: str) -> int:
+    body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+    if body_id < 0:
+        raise ValueError(f"a poke names body '{name}', which the scene does not have")
+    return body_id

@@ -398,6 +398,24 @@ class CheckerboardViews:
 
 
 @dataclass(frozen=True)
+class Poke:
+    """A push on an object, as a finger would give it: `force_n` (world frame) at the body's
+    centre of mass from `start_s` for `duration_s`, for disturbance tests."""
+
+    body: str
+    start_s: float
+    duration_s: float
+    force_n: Vector3
+
+    def __post_init__(self) -> None:
+        if self.start_s < 0 or self.duration_s <= 0:
+            raise ValueError(f"a poke needs start_s >= 0 and duration_s > 0, got {self}")
+
+    def active(self, time_s: float) -> bool:
+        return self.start_s <= time_s < self.start_s + self.duration_s
+
+
+@dataclass(frozen=True)
 class SimSceneConfig:
     """One sim scene, fully built: start pose, hand, contact settings, table, objects."""
 
@@ -413,6 +431,7 @@ class SimSceneConfig:
     protective_stop_force_n: float = 150.0  # net contact force on the hand that stops the arm
     history_s: float = 1.0  # how far back roller angles and contacts can be looked up
     checkerboard: CheckerboardViews | None = None  # the cameras see a board, not the gel
+    pokes: tuple[Poke, ...] = ()  # pushes on objects during the run (disturbances)
 
     def __post_init__(self) -> None:
         for name, grip in zip(FINGERS, self.grip_start_m, strict=True):
