@@ -171,10 +171,12 @@ def _start_forever_run(tmp_path: Path) -> subprocess.Popen:
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signals_abort_with_a_safe_stop(tmp_path: Path, signum):
     process = _start_forever_run(tmp_path)
-    time.sleep(2.0)
+    header = process.stdout.readline()  # printed once the run has started (and handles signals)
+    time.sleep(0.5)
     assert process.poll() is None, process.communicate()
     os.kill(process.pid, signum)
     out, err = process.communicate(timeout=20)
+    out = header + out
     assert process.returncode == EXIT_FAULT, out + err
     assert "ABORTED" in out
     assert ("Ctrl-C" if signum == signal.SIGINT else "SIGTERM") in out
