@@ -20,6 +20,7 @@ from py_trees.common import Status
 
 from trrg_bt.contact_kinematics import (
     FingerContact,
+    FingerTargets,
     ObjectTwist,
     finger_commands,
     object_twist,
@@ -47,7 +48,36 @@ ROLLER = RollerGeometry()  # the paper's barrel
 MIN_SWING_COSINE = 0.5  # beyond a 60 deg swing the rollers barely turn the object
 
 
-class SetObjectTwist(TimedAction):
+class ObjectMotion(TimedAction):
+    """What the object-motion nodes share: the pivots they command, sending the controller's
+    targets to both fingers, and the rollers stopped (locked) when they end."""
+
+    pivot_commands_rad: dict[str, float]
+
+    def start(self) -> None:
+        state = hand_state(self)
+        self.pivot_commands_rad = {f: state.fingers[f].pivot_rad for f in FINGERS}
+
+    def send(self, targets: dict[str, FingerTargets]) -> None:
+        """Each finger's pivot (turned on by its rate for one tick) and roller speed."""
+        assert self.ctx is not None
+        dt_s = 1.0 / self.ctx.rate_hz
+        for finger, target in targets.items():
+            pivot = target.pivot_rad + target.pivot_rate_rad_s * dt_s
+            pivot = max(-PIVOT_LIMIT_RAD, min(PIVOT_LIMIT_RAD, pivot))
+            self.pivot_commands_rad[finger] = pivot
+            handle = self.ctx.hand.finger(finger)
+            handle.command_pivot(pivot)
+            handle.command_roller_velocity(target.roller_velocity_rad_s)
+
+    def terminate(self, new_status: Status) -> None:
+        if self.ctx is None or not run_ends(self, new_status):
+            return
+        for finger in FINGERS:
+            self.ctx.hand.finger(finger).command_roller_velocity(0.0)
+
+
+class SetObjectTwist(ObjectMotion):
     """Roll the grasped object at a twist (rotation and translation in frame O), open loop."""
 
     type_name = "set_object_twist"
@@ -74,11 +104,6 @@ class SetObjectTwist(TimedAction):
                 )
 
     inputs: tuple[Port, ...] = (HAND_STATE,)
-    pivot_commands_rad: dict[str, float]
-
-    def start(self) -> None:
-        state = hand_state(self)
-        self.pivot_commands_rad = {f: state.fingers[f].pivot_rad for f in FINGERS}
 
     def update(self) -> Status:
         state = hand_state(self)
@@ -91,27 +116,13 @@ class SetObjectTwist(TimedAction):
         except ValueError as error:
             self.feedback_message = f"cannot roll the object that way: {error}"
             return Status.FAILURE
-        assert self.ctx is not None
-        dt_s = 1.0 / self.ctx.rate_hz
-        for finger, target in targets.items():
-            pivot = target.pivot_rad + target.pivot_rate_rad_s * dt_s
-            pivot = max(-PIVOT_LIMIT_RAD, min(PIVOT_LIMIT_RAD, pivot))
-            self.pivot_commands_rad[finger] = pivot
-            handle = self.ctx.hand.finger(finger)
-            handle.command_pivot(pivot)
-            handle.command_roller_velocity(target.roller_velocity_rad_s)
+        self.send(targets)
         p = self.params
         if p.duration_s is not None and self.timed_out(p.duration_s):
             self.feedback_message = self.finished_message()
             return Status.SUCCESS
         self.feedback_message = self.describe(targets)
         return Status.RUNNING
-
-    def terminate(self, new_status: Status) -> None:
-        if self.ctx is None or not run_ends(self, new_status):
-            return
-        for finger in FINGERS:
-            self.ctx.hand.finger(finger).command_roller_velocity(0.0)
 
     # --- what the closed-loop variant refines ------------------------------------------
     def observe(self, state: HandState) -> Status | None:
@@ -331,7 +342,7 @@ def _indentation_m(frame: TactileFrame) -> float:
     return float(np.max(frame.depth_mm)) / 1000.0
 
 
-class ScrewObject(TimedAction):
+class ScrewObject(ObjectMotion):
     """Screw the object along the rollers' axes through waypoints, tracking where it has got."""
 
     type_name = "screw_object"
@@ -384,17 +395,15 @@ class ScrewObject(TimedAction):
     path: WaypointPath
     position_m: float
     last_contact_s: float
-    pivot_commands_rad: dict[str, float]
     commanded_m_s: float
 
     def start(self) -> None:
+        super().start()
         p = self.params
         self.path = WaypointPath.through(p.waypoints_m, p.speed_m_s)
         self.position_m = 0.0
         self.commanded_m_s = 0.0
         self.last_contact_s = 0.0
-        state = hand_state(self)
-        self.pivot_commands_rad = {f: state.fingers[f].pivot_rad for f in FINGERS}
 
     def felt_contacts(self, state: HandState) -> dict[str, FingerContact] | None:
         """Both contacts with the half-width (base joints plus indentation) and the felt
@@ -462,22 +471,11 @@ class ScrewObject(TimedAction):
             self.feedback_message = f"cannot screw the object that way: {error}"
             return Status.FAILURE
         self.commanded_m_s = speed_m_s
-        for finger, target in targets.items():
-            if speed_m_s != 0.0:
-                self.pivot_commands_rad[finger] = target.pivot_rad
-            handle = self.ctx.hand.finger(finger)
-            handle.command_pivot(self.pivot_commands_rad[finger])
-            handle.command_roller_velocity(target.roller_velocity_rad_s)
+        self.send(targets)  # at rest, the controller keeps the pivots where they are
         self.feedback_message = (
             f"at {self.position_m * 1000:+.1f} mm, path at {wanted_m * 1000:+.1f} mm"
         )
         return Status.RUNNING
-
-    def terminate(self, new_status: Status) -> None:
-        if self.ctx is None or not run_ends(self, new_status):
-            return
-        for finger in FINGERS:
-            self.ctx.hand.finger(finger).command_roller_velocity(0.0)
 
 
 def screw_twist(speed_m_s: float, pitch_m_per_rad: float) -> ObjectTwist:

@@ -98,14 +98,23 @@ def _positive(text: str) -> float:
     return value
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"seeds are 0 or more, got {value}")
-    return value
+def whole_number(minimum: int, too_small: str) -> Callable[[str], int]:
+    """An argparse type: an integer of at least `minimum`; `too_small` is the message for
+    one below it, formatted with `{value}`."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(too_small.format(value=value))
+        return value
+
+    return parse
+
+
+_seed = whole_number(0, "seeds are 0 or more, got {value}")
 
 
 def _existing_file(text: str) -> Path:

@@ -12,7 +12,6 @@ before any worker starts, so workers never calibrate concurrently.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import multiprocessing
@@ -26,7 +25,15 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from trrg_bt.cli import _existing_file, _guarded, _Parser, _positive, _seed, parse_set
+from trrg_bt.cli import (
+    _existing_file,
+    _guarded,
+    _Parser,
+    _positive,
+    _seed,
+    parse_set,
+    whole_number,
+)
 from trrg_bt.errors import TreeError, TreeErrors, UsageError, did_you_mean
 from trrg_bt.plugin_manager import Plugins, load_plugins
 from trrg_bt.runner import EXIT_FAULT, EXIT_SUCCESS
@@ -439,16 +446,7 @@ def format_summary(summary: TrialsSummary) -> list[str]:
 
 # --- trrg-trials ---------------------------------------------------------------------
 def _count(what: str) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"expected 1 or more {what}, got {value}")
-        return value
-
-    return parse
+    return whole_number(1, f"expected 1 or more {what}, got {{value}}")
 
 
 @_guarded
