@@ -18,6 +18,10 @@ blackboard:
   spin_rad_s: [0.0, 3.0, 0.0]   # about the rollers' axes
   spin_duration_s: 9.0          # 27 rad: over 4 turns
   spin_turns: 3.0               # what the task asks for
+  # Gently: the contacts of a non-round outline move round the rollers as it turns by
+  # themselves, and pushing them back hard (gain 4, integral 4) threw irregular_b out.
+  centre_gain_1_s: 1.0          # correcting velocity per metre the contacts are off centre
+  centre_integral_gain_1_s2: 0.0
 trees:
   planar_reorient:
     sequence:
@@ -28,5 +32,7 @@ trees:
             name: spin
             rotation_rad_s: "{spin_rad_s}"
             centre: both
+            gain_1_s: "{centre_gain_1_s}"
+            integral_gain_1_s2: "{centre_integral_gain_1_s2}"
             duration_s: "{spin_duration_s}"
         - stop_rollers: {}
