@@ -1,13 +1,16 @@
-"""Moving a grasped object by rolling: a commanded object twist, and the same twist with the
-contacts held at the rollers' centres from touch (paper, Fig. 3 and Fig. 6B).
+"""Moving a grasped object by rolling: a commanded object twist, the same twist with the
+contacts held at the rollers' centres from touch, and a screw along a path (paper, Fig. 3
+and Fig. 6B).
 
-Both nodes map a twist of the object in frame O (x the grasp axis towards finger A, y the
+The nodes map a twist of the object in frame O (x the grasp axis towards finger A, y the
 rollers' axes at pivot 0, z along the fingers) to pivot angles and roller velocities with
 the contact-kinematics controller (`trrg_bt.contact_kinematics`). `set_object_twist` is
 open loop: it knows the object's half-width from the base joints only. `hold_contact_centred`
 adds the sensed contact: a proportional-integral correction to the object's velocity
 moves it back towards the middle of both sensing patches, the gel's indentation makes
 the half-width better known, and losing the contact on both rollers (a drop) fails it.
+`screw_object` follows waypoints along the rollers' axes with a chosen pitch, tracking
+the object by forward kinematics from the rollers' measured motion.
 """
 
 from __future__ import annotations
