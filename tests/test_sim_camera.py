@@ -182,6 +182,20 @@ def test_the_coarse_to_fine_ray_cast_finds_what_casting_every_ray_finds(pen_gras
         assert np.allclose(gap[near], full_gap[near])
 
 
+def test_a_pinched_cable_is_seen_by_both_cameras_along_the_patch():
+    """MuJoCo's ray casts miss flexes; the camera casts the cable's capsules itself: the
+    pinched cable indents both gels in a line around the roller (it runs along the fingers),
+    narrow along the roller's axis."""
+    backend = sim_with_cameras("cable", 0)
+    grasp(backend, 3.0, settle_s=0.4)
+    for finger in ("A", "B"):
+        capture = backend.devices.cameras[finger].truth[-1]
+        assert capture.normal_force_n > 1.0
+        assert capture.depth_m is not None and capture.max_depth_m > 1e-4
+        indented_u, indented_v = np.nonzero(capture.depth_m > 0.2 * capture.max_depth_m)
+        assert np.ptp(indented_v) > 3 * np.ptp(indented_u)  # a line around, not along
+
+
 def test_the_pinched_deck_edge_is_seen_by_both_cameras_mid_patch():
     """With the cards' edge pinched, each roller touches the deck mid-patch (v ~ 0): both
     cameras see the indentation and a force; a finger in free air sees a flat gel."""

@@ -387,8 +387,12 @@ class SimTactileCamera(SimCamera):
             n,
             rays.cutoff_m,
         )
+        dist = np.where(geomid >= 0, dist, np.inf)
+        if model.nflex:
+            dist = np.minimum(dist, _flex_ray_distances(model, data, origin, directions))
+        dist[dist > rays.cutoff_m] = np.inf
         shape = (rows.size, cols.size)
-        hit = (geomid >= 0).reshape(shape)
+        hit = np.isfinite(dist).reshape(shape)
         surface = rays.surface_distance_m[np.ix_(rows, cols)]
         cos_normal = rays.cos_normal[np.ix_(rows, cols)]
         gap = np.where(hit, (dist.reshape(shape) - surface) * cos_normal, np.inf)
@@ -419,6 +423,43 @@ class SimTactileCamera(SimCamera):
         return shear, (f_u, f_v)
 
 
+def _flex_ray_distances(
+    model: mujoco.MjModel, data: mujoco.MjData, origin: np.ndarray, directions: np.ndarray
+) -> np.ndarray:
+    """Distances along unit rays from `origin` to the scene's 1-D flexes (cables), each a
+    chain of capsules through its vertices; inf where a ray misses. MuJoCo's ray casts do
+    not see flexes, and a cable must show in the gel like any other object."""
+    best = np.full(len(directions), np.inf)
+    origin = np.asarray(origin, float)
+    for flex in range(model.nflex):
+        if model.flex_dim[flex] != 1:
+            continue
+        first, count = model.flex_vertadr[flex], model.flex_vertnum[flex]
+        vertices = data.flexvert_xpos[first : first + count]
+        start, along = vertices[:-1], np.diff(vertices, axis=0)  # segments: start + s along
+        radius = float(model.flex_radius[flex])
+        to_origin = origin - start  # (S, 3)
+        length2 = np.einsum("ij,ij->i", along, along)  # (S,)
+        d_along = directions @ along.T  # (N, S)
+        d_origin = directions @ to_origin.T  # (N, S)
+        a_origin = np.einsum("ij,ij->i", along, to_origin)  # (S,)
+        denominator = np.maximum(length2 - d_along**2, 1e-18)
+        s = np.clip((a_origin - d_along * d_origin) / denominator, 0.0, 1.0)
+        t = np.maximum(s * d_along - d_origin, 0.0)  # the ray's point nearest that one
+        s = np.clip((a_origin + t * d_along) / np.maximum(length2, 1e-18), 0.0, 1.0)
+        gap = (
+            to_origin[None, :, :]
+            + t[:, :, None] * directions[:, None, :]
+            - s[:, :, None] * along[None, :, :]
+        )
+        miss2 = np.einsum("nsk,nsk->ns", gap, gap)
+        inside = miss2 < radius**2
+        entry = np.where(inside, t - np.sqrt(np.maximum(radius**2 - miss2, 0.0)), np.inf)
+        entry[entry < 0] = np.inf
+        best = np.minimum(best, entry.min(axis=1))
+    return best
+
+
 def _roller_contacts(model: mujoco.MjModel, data: mujoco.MjData, roller_geom: int):
     """The roller geom's active contacts: (normal force, force on the roller (world),
     point (world), whether the other geom is a roller), from mj_contactForce."""
@@ -440,7 +481,7 @@ def _roller_contacts(model: mujoco.MjModel, data: mujoco.MjData, roller_geom: in
                 float(wrench[0]),
                 sign * (frame.T @ wrench[:3]),
                 np.array(contact.pos),
-                bool(model.geom_group[other] == ROLLER_GROUP),
+                bool(other >= 0 and model.geom_group[other] == ROLLER_GROUP),  # -1: a flex
             )
         )
     return result
