@@ -12,6 +12,7 @@ from py_trees.common import Status
 from trrg_bt.hal import FINGERS, ArmState, HandState
 from trrg_bt.node import Action, Port
 from trrg_bt.runner import ARM_STATE_KEY, HAND_STATE_KEY
+from trrg_bt.tactile import TactileFrame
 
 # Comparisons of run time tolerate float rounding of the summed tick periods.
 TIME_EPSILON_S = 1e-9
@@ -61,6 +62,11 @@ def hand_state(node: Action) -> HandState:
 def arm_state(node: Action) -> ArmState:
     """This tick's measured arm state (the node must declare the ARM_STATE input)."""
     return required_input(node, ARM_STATE.name)
+
+
+def fresh_contact(frame: TactileFrame | None) -> bool:
+    """Whether `frame` reports a contact and is recent enough to act on."""
+    return frame is not None and frame.contact and not frame.quality.stale
 
 
 def run_ends(node: Action, new_status: Status) -> bool:

@@ -37,7 +37,7 @@ from trrg_bt.roller_geometry import RollerGeometry
 from trrg_bt.tactile import TactileFrame, tactile_key
 from trrg_bt.trajectory import WaypointPath
 
-from .base import HAND_STATE, TimedAction, hand_state, run_ends
+from .base import HAND_STATE, TimedAction, fresh_contact, hand_state, run_ends
 
 TACTILE_PORTS = {
     finger: Port(
@@ -216,18 +216,9 @@ class HoldContactCentred(SetObjectTwist):
         self.swing_rad = 0.0
         self.last_contact_s = self.elapsed_s()
 
-    def frames(self) -> dict[str, TactileFrame]:
-        """This tick's frames that report a contact and can be trusted."""
-        frames = {}
-        for finger, port in TACTILE_PORTS.items():
-            frame: TactileFrame | None = self.read(port.name)
-            if frame is not None and frame.contact and not frame.quality.stale:
-                frames[finger] = frame
-        return frames
-
     def observe(self, state: HandState) -> Status | None:
         p = self.params
-        frames = self.frames()
+        frames = felt_frames(self)
         now_s = self.elapsed_s()
         if not frames:
             if now_s - self.last_contact_s >= p.lost_after_s:
@@ -293,6 +284,12 @@ class HoldContactCentred(SetObjectTwist):
             f" ({offset_mm[0]:+.1f}, {offset_mm[1]:+.1f}) mm (y, z); long axis at"
             f" {math.degrees(self.axis_angle_rad):+.1f} deg"
         )
+
+
+def felt_frames(node: TimedAction) -> dict[str, TactileFrame]:
+    """This tick's frames, per finger, that report a contact and can be trusted."""
+    frames = {finger: node.read(port.name) for finger, port in TACTILE_PORTS.items()}
+    return {finger: frame for finger, frame in frames.items() if fresh_contact(frame)}
 
 
 def _half_width_m(state: HandState) -> float:
@@ -411,11 +408,7 @@ class ScrewObject(ObjectMotion):
     def felt_contacts(self, state: HandState) -> dict[str, FingerContact] | None:
         """Both contacts with the half-width (base joints plus indentation) and the felt
         latitudes; None if neither roller feels the object."""
-        frames = {}
-        for finger, port in TACTILE_PORTS.items():
-            frame: TactileFrame | None = self.read(port.name)
-            if frame is not None and frame.contact and not frame.quality.stale:
-                frames[finger] = frame
+        frames = felt_frames(self)
         if not frames:
             return None
         indentation_m = float(np.mean([_indentation_m(f) for f in frames.values()]))

@@ -20,7 +20,15 @@ from trrg_bt.hal import FINGERS, MAX_GRIP_FORCE_N, MAX_ROLLER_SPEED_RAD_S
 from trrg_bt.params import ParamValueError, param
 from trrg_bt.tactile import TactileFrame
 
-from .base import HAND_STATE, SINGLE_FINGER_CHOICES, TACTILE, TimedAction, hand_state, run_ends
+from .base import (
+    HAND_STATE,
+    SINGLE_FINGER_CHOICES,
+    TACTILE,
+    TimedAction,
+    fresh_contact,
+    hand_state,
+    run_ends,
+)
 
 SHEAR_COMPONENTS = ("magnitude", "along", "around")
 
@@ -33,10 +41,6 @@ def felt_shear_n(frame: TactileFrame, component: str) -> float:
     if component == "around":
         return around
     return math.hypot(along, around)
-
-
-def fresh_contact(frame: TactileFrame | None) -> bool:
-    return frame is not None and frame.contact and not frame.quality.stale
 
 
 class TrackShear(TimedAction):
