@@ -5,6 +5,7 @@ from __future__ import annotations
 from trrg_bt.hookspecs import hookimpl
 
 from .arm_moves import MoveLinear, RotateWrist
+from .cable_tracing import TraceCable
 from .grip import Grasp, Release
 from .object_motion import HoldContactCentred, ScrewObject, SetObjectTwist
 from .rolling import Pivot, Roll, StopRollers
@@ -28,6 +29,7 @@ NODE_TYPES = (
     ScrewObject,
     TrackShear,
     ReactiveRoller,
+    TraceCable,
 )
 
 

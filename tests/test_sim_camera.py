@@ -184,8 +184,8 @@ def test_the_coarse_to_fine_ray_cast_finds_what_casting_every_ray_finds(pen_gras
 
 def test_a_pinched_cable_is_seen_by_both_cameras_along_the_patch():
     """MuJoCo's ray casts miss flexes; the camera casts the cable's capsules itself: the
-    pinched cable indents both gels in a line around the roller (it runs along the fingers),
-    narrow along the roller's axis."""
+    pinched cable indents both gels in a line around the roller (the rollers feed along
+    it), narrow along the roller's axis."""
     backend = sim_with_cameras("cable", 0)
     grasp(backend, 3.0, settle_s=0.4)
     for finger in ("A", "B"):

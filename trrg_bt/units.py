@@ -12,6 +12,8 @@ import re
 # Parameter-name suffix -> canonical unit. Longest suffix wins.
 SUFFIX_UNITS: dict[str, str] = {
     "_rad_s_n": "rad/s/N",  # an admittance: speed per newton
+    "_m_s_n": "m/s/N",  # a gain: speed per newton
+    "_m_s2_n": "m/s^2/N",  # a gain: speed per newton-second
     "_rad_s2": "rad/s^2",
     "_rad_s": "rad/s",
     "_rad": "rad",

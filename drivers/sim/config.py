@@ -227,15 +227,20 @@ class EllipseConfig:
 
 @dataclass(frozen=True)
 class CableConfig:
-    """A flexible cable (1D flexcomp) hanging from an anchor, passing between the rollers."""
+    """A flexible cable (1D flexcomp) from an anchor, passing between the rollers.
+
+    It starts straight along `direction` (a unit vector from the anchor to the free end):
+    down for a hanging cable, sideways for one strung across the grasp.
+    """
 
     length_m: float = 0.30
     radius_m: float = 0.002
     n_vertices: int = 31
     mass_kg: float = 0.010
     young_pa: float = 5.0e7
-    anchor_m: Vector3 = (0.40, 0.0, 0.36)  # the top end, fixed to the world
+    anchor_m: Vector3 = (0.40, 0.0, 0.36)  # the pinned end, fixed to the world
     friction: float = 0.6
+    direction: Vector3 = (0.0, 0.0, -1.0)
 
 
 @dataclass(frozen=True)

@@ -219,16 +219,20 @@ def _ellipse(ellipse: EllipseConfig, table_z_m: float) -> ObjectMjcf:
 
 
 def _cable(cable: CableConfig, table_z_m: float) -> ObjectMjcf:
-    """A rod hanging down from a pinned top end (flexcomp dim=1, elastic, inextensible)."""
+    """A rod from a pinned end along its direction (flexcomp dim=1, elastic, inextensible)."""
     spacing_m = cable.length_m / (cable.n_vertices - 1)
-    x, y, z = cable.anchor_m
-    if z - cable.length_m <= table_z_m:
-        raise ValueError("the cable is longer than its anchor is high above the table")
-    # the grid is centred on its body and runs along x; the turn about y stands it up,
-    # point 0 (pinned) on top at the anchor
+    direction = np.asarray(cable.direction, float)
+    if not math.isclose(float(np.linalg.norm(direction)), 1.0, abs_tol=1e-6):
+        raise ValueError(f"the cable's direction {cable.direction} is not a unit vector")
+    anchor = np.asarray(cable.anchor_m, float)
+    free_end = anchor + cable.length_m * direction
+    if min(anchor[2], free_end[2]) <= table_z_m:
+        raise ValueError("the cable would start below the table")
+    # the grid is centred on its body and runs along local x: turned onto the direction,
+    # point 0 (pinned) at the anchor
+    mid = anchor + cable.length_m / 2 * direction
     body = (
-        f'<body name="cable_mid" pos="{fmt(x, y, z - cable.length_m / 2)}"'
-        f' euler="0 {fmt(math.pi / 2)} 0">'
+        f'<body name="cable_mid" pos="{fmt(*mid)}" quat="{fmt(*_x_onto_quat(direction))}">'
         f'<flexcomp name="cable" type="grid" dim="1" count="{cable.n_vertices} 1 1"'
         f' spacing="{fmt(spacing_m, spacing_m, spacing_m)}" radius="{fmt(cable.radius_m)}"'
         f' mass="{fmt(cable.mass_kg)}" rgba="0.2 0.2 0.2 1">'
@@ -241,6 +245,17 @@ def _cable(cable: CableConfig, table_z_m: float) -> ObjectMjcf:
     )
     bodies = tuple(f"cable_{i}" for i in range(1, cable.n_vertices))
     return ObjectMjcf("", body, bodies)
+
+
+def _x_onto_quat(direction: np.ndarray) -> tuple[float, float, float, float]:
+    """The shortest turn (w, x, y, z) taking local +x onto the unit `direction`."""
+    x = np.array([1.0, 0.0, 0.0])
+    cross = np.cross(x, direction)
+    dot = float(x @ direction)
+    if dot < -1.0 + 1e-9:  # opposite: half a turn about z
+        return (0.0, 0.0, 0.0, 1.0)
+    q = np.array([1.0 + dot, *cross])
+    return tuple((q / np.linalg.norm(q)).tolist())
 
 
 def irregular_outline(

@@ -23,6 +23,7 @@ def trrg_register_scenes(scenes):
 
 @hookimpl
 def trrg_register_scorers(scorers):
+    from .cable_scorer import cable_trace_scorer
     from .scorers import card_pick_scorer
     from .screw_scorer import sphere_screw_scorer
     from .spin_scorer import pen_rotate_scorer, planar_reorient_scorer
@@ -31,3 +32,4 @@ def trrg_register_scorers(scorers):
     scorers.add("pen_rotate", pen_rotate_scorer)
     scorers.add("sphere_screw", sphere_screw_scorer)
     scorers.add("planar_reorient", planar_reorient_scorer)
+    scorers.add("cable_trace", cable_trace_scorer)

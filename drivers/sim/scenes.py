@@ -93,12 +93,19 @@ ELLIPSE_MASS_RANGE_KG = (0.010, 0.030)
 ELLIPSE_FRICTION_RANGE = (0.4, 0.8)
 ELLIPSE_START_GAP_M = 0.01
 
-# cable
-CABLE_LENGTH_RANGE_M = (0.25, 0.30)
+# cable: strung from an anchor across the grasp; the hand is tilted about the grasp axis
+# so that the rollers, at pivots of +-60 deg, feed it horizontally with their axes
+# vertical (gravity pulls it along them), leaving the pivots room to steer both ways
+CABLE_SPAN_RANGE_M = (0.09, 0.11)  # anchor to the grasp
+CABLE_FREE_END_RANGE_M = (0.06, 0.07)  # beyond the grasp
 CABLE_RADIUS_RANGE_M = (0.0015, 0.0025)
-CABLE_MASS_RANGE_KG = (0.005, 0.015)
+CABLE_DENSITY_RANGE_KG_M = (0.015, 0.03)
 CABLE_FRICTION_RANGE = (0.4, 0.8)
-CABLE_START_GRIP_M = 0.01
+CABLE_TILT_RANGE_RAD = (-math.radians(3.0), math.radians(3.0))  # off horizontal, and yaw
+CABLE_HEIGHT_RANGE_M = (-0.003, 0.003)  # crossing point off the rollers' mid-length
+CABLE_PINCH_M = 0.0002  # the rollers start pressed this far into it
+CABLE_PIVOT_RAD = math.radians(60.0)  # finger A; B at minus this
+CABLE_IMPRATIO = 100.0  # at the default 10 a pinched cable creeps through above ~0.15 N
 
 # planar irregular discs (a: 7 control radii, b: 9 with a wider spread: sharper bends);
 # the smoothed outline's radius is stretched to span the range (objects.irregular_outline)
@@ -291,27 +298,44 @@ def build_planar_ellipse(rng: np.random.Generator) -> SimSceneConfig:
 
 
 def build_cable(rng: np.random.Generator) -> SimSceneConfig:
-    """A cable hanging from an anchor down between the nearly closed rollers."""
+    """A cable from an anchor at world -y, strung horizontally across the grasp through
+    the rollers, which start pinching it with their axes vertical."""
     base = _common(rng)
-    tcp_pose = _jittered(rng, TCP_HOME_M)
-    x, y, z = _roller_centre_m(tcp_pose, base.hand)
-    length_m = _uniform(rng, CABLE_LENGTH_RANGE_M)
+    home = _jittered(rng, TCP_HOME_M)
+    x, y, z = _roller_centre_m(home, base.hand)
+    tilted = rotation_matrix(TOOL_DOWN_RAD) @ rotation_matrix((math.pi / 2 - CABLE_PIVOT_RAD, 0, 0))
+    tcp = np.array([x, y, z]) - tilted @ np.array([0.0, 0.0, base.hand.roller_center_z_m])
+    tcp_pose = Pose(tuple(tcp.tolist()), tuple(rotation_vector(tilted).tolist()))
+    span_m = _uniform(rng, CABLE_SPAN_RANGE_M)
+    length_m = span_m + _uniform(rng, CABLE_FREE_END_RANGE_M)
+    pitch, yaw = (_uniform(rng, CABLE_TILT_RANGE_RAD) for _ in range(2))
+    direction = (
+        math.cos(pitch) * math.sin(yaw),
+        math.cos(pitch) * math.cos(yaw),
+        math.sin(pitch),
+    )  # from the anchor towards world +y, through the grasp
+    crossing = np.array([x, y, z + _uniform(rng, CABLE_HEIGHT_RANGE_M)])
+    radius_m = _uniform(rng, CABLE_RADIUS_RANGE_M)
     cable = CableConfig(
         length_m=length_m,
-        radius_m=_uniform(rng, CABLE_RADIUS_RANGE_M),
-        mass_kg=_uniform(rng, CABLE_MASS_RANGE_KG),
+        radius_m=radius_m,
+        mass_kg=length_m * _uniform(rng, CABLE_DENSITY_RANGE_KG_M),
         friction=_uniform(rng, CABLE_FRICTION_RANGE),
-        anchor_m=(x, y, z + length_m / 2),
+        anchor_m=tuple((crossing - span_m * np.array(direction)).tolist()),
+        direction=direction,
     )
-    grip_m = cable.radius_m + CABLE_START_GRIP_M
+    grip_m = radius_m - CABLE_PINCH_M
     return replace(
         base,
         scene="cable",
         tcp_pose=tcp_pose,
         grip_start_m=(grip_m, grip_m),
+        pivot_start_rad=(CABLE_PIVOT_RAD, -CABLE_PIVOT_RAD),
+        # MuJoCo has no noslip pass for flexes: stiffer friction (impratio) holds the
+        # cable instead, so that it creeps through the rollers only near the friction limit
         contact=replace(
-            base.contact, integrator="discrete", noslip_iterations=0
-        ),  # flex: no noslip
+            base.contact, integrator="discrete", noslip_iterations=0, impratio=CABLE_IMPRATIO
+        ),
         objects=(cable,),
     )
 
@@ -514,8 +538,11 @@ SCENES = (
     ),
     Scene(
         "cable",
-        "A cable (flexcomp dim=1, 250-300 mm, radius 1.5-2.5 mm) hanging from an anchor down"
-        " between the rollers; discrete integrator.",
+        "A cable (flexcomp dim=1, radius 1.5-2.5 mm, 15-30 g/m) from an anchor 90-110 mm"
+        " away, strung across the grasp (within 3 deg of horizontal, crossing within 3 mm of"
+        " the rollers' mid-length, 60-70 mm free beyond), pinched by the rollers with their"
+        " axes vertical: the hand tilted 30 deg about the grasp axis, pivots at +60/-60 deg;"
+        " discrete integrator.",
         builders={"sim": build_cable},
     ),
     Scene(

@@ -1,0 +1,335 @@
+"""Tracing a pinched cable along its length (paper, Fig. 5D), towards or away from its anchor.
+
+The arm carries the hand along the line the rollers feed on while the rollers feed the
+cable through at the same speed the other way, so the cable itself stays where it is.
+Two loops close on touch, each of which can be turned off for the paper's open-loop
+comparisons:
+
+- centring: gravity and the cable's bends walk the contact along the rollers' axes; the
+  pivots steer the feed (as `hold_contact_centred` does) so it walks back to the middle.
+- tension: the felt shear along the cable is its pull towards the anchor. Feeding the
+  cable towards the anchor faster than the hand moves slackens it, slower pulls it
+  taut; a proportional-integral trim of the feed holds the felt pull at a target.
+
+The gel's shear reading on a thin indented line carries a bias from the indentation
+itself, so the pull is measured from a tare: the shear felt when the first trace on the
+grasp began, kept on the blackboard for the traces after it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from py_trees.common import Status
+
+from trrg_bt.contact_kinematics import (
+    FingerContact,
+    ObjectTwist,
+    finger_commands,
+    roller_axis,
+    surface_direction,
+)
+from trrg_bt.hal import FINGERS, HandState
+from trrg_bt.node import Port
+from trrg_bt.params import ParamValueError, param
+from trrg_bt.rotations import rotation_matrix
+from trrg_bt.tactile import TactileFrame
+
+from .base import ARM_STATE, HAND_STATE, arm_state, hand_state, run_ends
+from .object_motion import TACTILE_PORTS, ObjectMotion, contact_offset_m, felt_frames
+
+ANCHOR_SIDES = ("ahead", "behind")
+MIN_FEED_COSINE = math.cos(math.radians(15.0))  # each roller rolls within 15 deg of the travel
+TRACE_ACCEL_M_S2 = 0.5
+TARE_FRAMES = 15  # felt frames averaged for the tare (0.5 s at 30 Hz)
+PULL_FILTER_S = 0.2  # time constant of the felt pull's low-pass: the shear is noisy
+TARE_KEY = "/cable/shear_tare_n"
+
+
+class TraceCable(ObjectMotion):
+    """Run the hand along a pinched cable, feeding it through; keep it centred and taut by touch."""
+
+    type_name = "trace_cable"
+
+    @dataclass(frozen=True)
+    class Params:
+        direction: tuple[float, float, float] = param(
+            "which way the hand travels, along the cable (base frame, normalised); both"
+            " rollers must feed along it within 15 deg"
+        )
+        distance_m: float = param("how far to travel; SUCCESS there", range=(0.0, 0.5))
+        anchor: str = param(
+            "where the cable's anchor is, seen along the travel", choices=ANCHOR_SIDES
+        )
+        speed_m_s: float = param("travel speed", 0.01, range=(0.001, 0.1))
+        centre: bool = param(
+            "steer the pivots to keep the felt contact at the rollers' mid-length",
+            True,
+        )
+        tension_n: float | None = param(
+            "felt pull of the cable towards its anchor to hold, both rollers together, from"
+            " the tare (null: feed at the travel speed, ignoring shear)",
+            None,
+            range=(0.0, 10.0),
+        )
+        centring_gain_1_s: float = param(
+            "steering velocity per metre the contact is off the rollers' middle",
+            1.0,
+            range=(0.0, 50.0),
+        )
+        centring_integral_gain_1_s2: float = param(
+            "steering velocity per metre-second off the middle (holds against a steady walk)",
+            1.0,
+            range=(0.0, 100.0),
+        )
+        max_steering_m_s: float = param(
+            "fastest steering along the rollers", 0.0015, range=(0.0, 0.05)
+        )
+        tension_gain_m_s_n: float = param(
+            "extra feed towards the anchor per newton of pull above target (proportional)",
+            0.03,
+            range=(0.0, 1.0),
+        )
+        tension_integral_gain_m_s2_n: float = param(
+            "extra feed towards the anchor per newton-second of pull above target",
+            0.005,
+            range=(0.0, 10.0),
+        )
+        max_trim_m_s: float = param(
+            "largest change of the feed from the travel speed", 0.005, range=(0.0, 0.1)
+        )
+        lost_after_s: float = param(
+            "FAILURE when neither roller has felt the cable for this long (only when a loop"
+            " uses touch)",
+            0.3,
+            range=(0.0, None),
+        )
+        timeout_s: float | None = param(
+            "FAILURE if the distance is not covered in this run time (null: twice the"
+            " time at speed, plus 2 s)",
+            None,
+            range=(0.0, None),
+        )
+
+        def __post_init__(self) -> None:
+            if self.distance_m <= 0.0:
+                raise ParamValueError("distance_m must be above 0")
+            if not np.linalg.norm(self.direction) > 0.0:
+                raise ParamValueError("direction must not be the zero vector")
+
+    inputs = (
+        HAND_STATE,
+        ARM_STATE,
+        TACTILE_PORTS["A"],
+        TACTILE_PORTS["B"],
+        Port("shear_tare", "per finger, the shear (along, around) taken as no load (N)", TARE_KEY),
+    )
+    outputs = (
+        Port(
+            "tension_n",
+            "the felt pull of the cable towards its anchor, both rollers, from the tare (N)",
+            "/cable/tension_n",
+        ),
+        Port("shear_tare", "per finger, the shear (along, around) taken as no load (N)", TARE_KEY),
+    )
+    start_position_m: np.ndarray
+    travel_base: np.ndarray  # unit, base frame
+    misfed: list[str]  # fingers whose rollers, at the start, do not roll along the travel
+    tare_samples: dict[str, dict[int, tuple[float, float]]]  # per finger, by frame sequence
+    tare_n: dict[str, tuple[float, float]] | None
+    steer_integral_m_s: np.ndarray
+    trim_integral_n_s: float
+    last_contact_s: float
+    tension_felt_n: float  # low-passed
+    pull_felt: bool  # whether tension_felt_n has a first reading
+    offset_m: np.ndarray  # felt contact off the rollers' middle, frame O (y, z)
+
+    def start(self) -> None:
+        super().start()
+        self.start_position_m = np.array(arm_state(self).tcp_pose.position_m)
+        direction = np.array(self.params.direction, float)
+        self.travel_base = direction / np.linalg.norm(direction)
+        arm, state = arm_state(self), hand_state(self)
+        travel_o = rotation_matrix(arm.tcp_pose.rotation_rad).T @ self.travel_base
+        self.misfed = [
+            f for f in FINGERS if not _feeds_along(f, state.fingers[f].pivot_rad, travel_o)
+        ]
+        self.tare_samples = {f: {} for f in FINGERS}
+        self.tare_n = self.read("shear_tare") if self.params.tension_n is not None else None
+        self.steer_integral_m_s = np.zeros(2)
+        self.trim_integral_n_s = 0.0
+        self.last_contact_s = 0.0
+        self.tension_felt_n = 0.0
+        self.pull_felt = False
+        self.offset_m = np.zeros(2)
+
+    @property
+    def uses_touch(self) -> bool:
+        return self.params.centre or self.params.tension_n is not None
+
+    def update(self) -> Status:
+        assert self.ctx is not None
+        p = self.params
+        arm, state = arm_state(self), hand_state(self)
+        if arm.protective_stop:
+            self.feedback_message = "the arm went into a protective stop"
+            return Status.FAILURE
+        if self.misfed:
+            self.feedback_message = (
+                f"finger {' and '.join(self.misfed)} cannot feed the cable along"
+                f" {np.round(self.travel_base, 3).tolist()}: pivot the rollers first so that"
+                " they roll along it"
+            )
+            return Status.FAILURE
+        tool_rotation = rotation_matrix(arm.tcp_pose.rotation_rad)
+        travel_o = tool_rotation.T @ self.travel_base
+        travel_o[0] = 0.0  # along the grasp axis nothing is fed: the base joints follow
+        travelled_m = float(
+            (np.array(arm.tcp_pose.position_m) - self.start_position_m) @ self.travel_base
+        )
+        if travelled_m >= p.distance_m:
+            self.feedback_message = (
+                f"traced {travelled_m * 1000:.0f} mm along the cable {self._anchor_words()}"
+            )
+            return Status.SUCCESS
+        timeout_s = p.timeout_s if p.timeout_s is not None else 2 * p.distance_m / p.speed_m_s + 2
+        if self.timed_out(timeout_s):
+            self.feedback_message = (
+                f"traced only {travelled_m * 1000:.0f} of {p.distance_m * 1000:.0f} mm"
+                f" in {timeout_s:g} s"
+            )
+            return Status.FAILURE
+        frames = felt_frames(self) if self.uses_touch else {}
+        if self.uses_touch:
+            now_s = self.elapsed_s()
+            if frames:
+                self.last_contact_s = now_s
+            elif now_s - self.last_contact_s >= p.lost_after_s:
+                self.feedback_message = (
+                    f"dropped the cable: no contact on either roller for {p.lost_after_s:g} s"
+                )
+                return Status.FAILURE
+        if p.tension_n is not None and self.tare_n is None:
+            self._take_tare(frames)  # hold still until the tare is in
+            self.ctx.arm.speed_linear((0.0,) * 6, TRACE_ACCEL_M_S2)
+            self.feedback_message = "taring the felt shear"
+            return Status.RUNNING
+        travel = p.speed_m_s * self.travel_base
+        self.ctx.arm.speed_linear((*travel, 0.0, 0.0, 0.0), TRACE_ACCEL_M_S2)
+        feed_m_s = p.speed_m_s + self._tension_trim_m_s(frames, state, travel_o)
+        cable_o = -feed_m_s * travel_o + self._steering_o(frames, state)
+        try:
+            targets = finger_commands(
+                ObjectTwist(linear_m_s=tuple(cable_o)),
+                self._contacts(state),
+                self.pivot_commands_rad,
+            )
+        except ValueError as error:
+            self.feedback_message = f"cannot feed the cable: {error}"
+            return Status.FAILURE
+        self.send(targets)
+        self.write("tension_n", self.tension_felt_n)
+        self.feedback_message = (
+            f"traced {travelled_m * 1000:.0f} mm; pull {self.tension_felt_n:+.2f} N; contact"
+            f" {np.linalg.norm(self.offset_m) * 1000:.1f} mm off the rollers' middle"
+        )
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        super().terminate(new_status)
+        if self.ctx is not None and run_ends(self, new_status):
+            self.ctx.arm.stop()
+
+    # --- the line, the tare and the two loops ------------------------------------------
+    def _take_tare(self, frames: dict[str, TactileFrame]) -> None:
+        for finger, frame in frames.items():
+            self.tare_samples[finger][frame.sequence] = frame.shear_n
+        if all(len(s) >= TARE_FRAMES for s in self.tare_samples.values()):
+            self.tare_n = {
+                f: tuple(np.mean(list(s.values()), axis=0).tolist())
+                for f, s in self.tare_samples.items()
+            }
+            self.write("shear_tare", self.tare_n)
+
+    def _steering_o(self, frames: dict[str, TactileFrame], state: HandState) -> np.ndarray:
+        """A velocity of the cable along the rollers' axes, back towards their middle: the
+        controller turns it into a steer of the pivots."""
+        assert self.ctx is not None
+        p = self.params
+        if not p.centre or not frames:
+            return np.zeros(3)
+        offsets = [
+            contact_offset_m(f, frame, state.fingers[f].pivot_rad, "along")
+            for f, frame in frames.items()
+        ]
+        self.offset_m = np.mean(offsets, axis=0)
+        limit = p.max_steering_m_s / max(p.centring_integral_gain_1_s2, 1e-9)
+        self.steer_integral_m_s = np.clip(
+            self.steer_integral_m_s + self.offset_m / self.ctx.rate_hz, -limit, limit
+        )
+        steer = -(
+            p.centring_gain_1_s * self.offset_m
+            + p.centring_integral_gain_1_s2 * self.steer_integral_m_s
+        )
+        speed = float(np.linalg.norm(steer))
+        if speed > p.max_steering_m_s:
+            steer *= p.max_steering_m_s / speed
+        return np.array([0.0, *steer])
+
+    def _tension_trim_m_s(
+        self, frames: dict[str, TactileFrame], state: HandState, travel_o: np.ndarray
+    ) -> float:
+        """The feed's change from the travel speed that brings the felt pull to target."""
+        assert self.ctx is not None
+        p = self.params
+        if p.tension_n is None or self.tare_n is None:
+            return 0.0
+        towards_anchor = travel_o if p.anchor == "ahead" else -travel_o
+        error_n = 0.0
+        if frames:
+            pulls = [
+                float(self._drag_o(f, frame, state) @ towards_anchor) for f, frame in frames.items()
+            ]
+            pull_n = float(np.mean(pulls)) * len(FINGERS)
+            weight = min(1.0, 1.0 / (self.ctx.rate_hz * PULL_FILTER_S)) if self.pull_felt else 1.0
+            self.pull_felt = True
+            self.tension_felt_n += weight * (pull_n - self.tension_felt_n)
+            error_n = self.tension_felt_n - p.tension_n
+        limit = p.max_trim_m_s / max(p.tension_integral_gain_m_s2_n, 1e-9)
+        self.trim_integral_n_s = float(
+            np.clip(self.trim_integral_n_s + error_n / self.ctx.rate_hz, -limit, limit)
+        )
+        towards_anchor_m_s = (
+            p.tension_gain_m_s_n * error_n + p.tension_integral_gain_m_s2_n * self.trim_integral_n_s
+        )
+        towards_anchor_m_s = max(-p.max_trim_m_s, min(p.max_trim_m_s, towards_anchor_m_s))
+        # the rollers feed the cable against the travel: more of it towards an anchor
+        # ahead is a slower feed, towards one behind a faster one
+        return -towards_anchor_m_s if p.anchor == "ahead" else towards_anchor_m_s
+
+    def _drag_o(self, finger: str, frame: TactileFrame, state: HandState) -> np.ndarray:
+        """The drag the cable exerts on finger's gel beyond the tare, in frame O (N)."""
+        assert self.tare_n is not None
+        along_n, around_n = np.subtract(frame.shear_n, self.tare_n[finger])
+        pivot_rad = state.fingers[finger].pivot_rad
+        # the patch's y (around) runs against the way a positive roller speed moves it
+        return along_n * roller_axis(finger, pivot_rad) - around_n * surface_direction(
+            finger, pivot_rad
+        )
+
+    def _contacts(self, state: HandState) -> dict[str, FingerContact]:
+        """Both contacts on the grasp axis at the base joints' half-width (a translation
+        does not depend on it)."""
+        fingers = state.fingers
+        d_m = max(0.0005, (fingers["A"].grip_position_m + fingers["B"].grip_position_m) / 2)
+        return {f: FingerContact(d_m) for f in FINGERS}
+
+    def _anchor_words(self) -> str:
+        return "towards its anchor" if self.params.anchor == "ahead" else "away from its anchor"
+
+
+def _feeds_along(finger: str, pivot_rad: float, travel_o: np.ndarray) -> bool:
+    """Whether finger's roller, at its pivot, rolls along `travel_o` (either way)."""
+    return abs(float(surface_direction(finger, pivot_rad) @ travel_o)) >= MIN_FEED_COSINE

@@ -1,0 +1,142 @@
+"""trace_cable: the hand travels along a pinched cable while the rollers feed it through,
+holding the felt pull at its target; refusing pivots that cannot feed; failing on a drop;
+and the geometry its scorer measures the cable with."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trrg_bt.drivers.mock.config import TactileConfig, TactileScript
+from trrg_bt.drivers.sim.cable_scorer import arc_length_at
+from trrg_bt.params import ParamValueError
+from trrg_bt.plugins.cable_tracing import TraceCable
+from trrg_bt.roller_geometry import RollerGeometry
+from trrg_bt.testing import run_yaml
+
+QUIET_TACTILE = TactileConfig(phase_s=0.0, latency_s=0.02)  # frames at k/30 s, no noise
+ROLLER_RADIUS_M = RollerGeometry().radius_at(0.0)
+CABLE_STIFFNESS_N_M = 40.0  # pull per metre of cable fed more than the span needs (the sim's)
+
+TRACE = """
+    version: 1
+    main: t
+    trees:
+      t:
+        sequence:
+          children:
+            - pivot: {finger: A, angle_rad: 1.5707963}
+            - pivot: {finger: B, angle_rad: -1.5707963}
+            - trace_cable:
+                direction: [0.0, -1.0, 0.0]
+                distance_m: 0.08
+                anchor: ANCHOR
+                centre: false
+                tension_n: TENSION
+"""
+
+
+class ScriptedCable:
+    """A taut cable between the rollers and an anchor: its pull grows with the cable the
+    rollers feed into the span beyond what the hand's travel makes room for (an anchor
+    ahead: fed faster than the hand moves; behind: slower). The pull reaches the gels as
+    shear around each roller, opposite in the two patches' frames at pivots +90/-90 deg,
+    where both roll along base -y."""
+
+    def __init__(self, anchor: str):
+        self.anchor, self.backend = anchor, None
+        self.pull_n, self.last_s = 0.0, 0.0
+
+    def shear_n(self, finger: str, time_s: float) -> tuple[float, float]:
+        if finger == "A":
+            dt_s, self.last_s = time_s - self.last_s, time_s
+            state = self.backend.devices.hand.state.fingers["A"]
+            feed_m_s = abs(state.roller_velocity_rad_s) * ROLLER_RADIUS_M
+            hand_m_s = float(np.linalg.norm(self.backend.devices.arm.read().tcp_speed[:3]))
+            excess_m_s = feed_m_s - hand_m_s if self.anchor == "ahead" else hand_m_s - feed_m_s
+            self.pull_n += CABLE_STIFFNESS_N_M * excess_m_s * dt_s
+        # the drag towards an anchor ahead (along A's surface direction at +90 deg) reads
+        # as -around on A, +around on B
+        half = self.pull_n / 2 if self.anchor == "ahead" else -self.pull_n / 2
+        return (0.0, -half) if finger == "A" else (0.0, half)
+
+
+def trace(mock_backend, anchor: str, tension: str, **script):
+    cable = ScriptedCable(anchor)
+    scripts = {
+        f: TactileScript(
+            normal_force_n=script.get("normal_force_n", lambda t: 2.0),
+            shear_n=lambda t, f=f: cable.shear_n(f, t),
+        )
+        for f in ("A", "B")
+    }
+    backend = mock_backend("empty", tactile=QUIET_TACTILE, scripts=scripts)
+    cable.backend = backend
+    text = TRACE.replace("ANCHOR", anchor).replace("TENSION", tension)
+    result, board = run_yaml(text, backend, timeout_s=20.0)
+    return result, board, cable, backend
+
+
+def travelled_m(backend) -> float:
+    tcp = np.array(backend.devices.arm.read().tcp_pose.position_m)
+    return float(np.linalg.norm(tcp - np.array(backend.config.tcp_pose.position_m)))
+
+
+@pytest.mark.parametrize("anchor", ["ahead", "behind"])
+def test_the_felt_pull_is_held_at_its_target_towards_or_away_from_the_anchor(mock_backend, anchor):
+    result, board, cable, backend = trace(mock_backend, anchor, "0.3")
+    assert result.outcome == "success", result.message
+    assert travelled_m(backend) == pytest.approx(0.08, abs=0.002)
+    assert board.get("/cable/tension_n") == pytest.approx(0.3, abs=0.05)
+    assert cable.pull_n == pytest.approx(0.3, abs=0.05)
+    assert board.get("/cable/shear_tare_n") == {"A": (0.0, 0.0), "B": (0.0, 0.0)}
+
+
+def test_without_a_tension_target_the_rollers_feed_at_the_travel_speed(mock_backend):
+    result, _, cable, backend = trace(mock_backend, "ahead", "null")
+    assert result.outcome == "success", result.message
+    assert abs(cable.pull_n) < 0.02  # the cable neither pulled taut nor pushed slack
+    assert travelled_m(backend) == pytest.approx(0.08, abs=0.002)
+
+
+def test_rollers_that_cannot_feed_along_one_line_are_refused_with_what_to_do(mock_backend):
+    backend = mock_backend("empty", tactile=QUIET_TACTILE)
+    text = """
+        version: 1
+        main: t
+        trees:
+          t:
+            trace_cable: {direction: [0.0, -1.0, 0.0], distance_m: 0.05, anchor: ahead}
+    """
+    result, _ = run_yaml(text, backend)
+    assert result.outcome == "failure"
+    assert "pivot the rollers first" in result.message
+
+
+def test_losing_the_cable_fails_the_trace(mock_backend):
+    result, *_ = trace(
+        mock_backend, "ahead", "0.3", normal_force_n=lambda t: 2.0 if t < 1.5 else 0.0
+    )
+    assert result.outcome == "failure"
+    assert "dropped the cable" in result.message
+
+
+def test_a_zero_distance_is_refused():
+    with pytest.raises(ParamValueError, match="distance_m"):
+        TraceCable.Params(direction=(0.0, -1.0, 0.0), distance_m=0.0, anchor="ahead")
+
+
+def test_a_zero_direction_is_refused():
+    with pytest.raises(ParamValueError, match="zero vector"):
+        TraceCable.Params(direction=(0.0, 0.0, 0.0), distance_m=0.05, anchor="ahead")
+
+
+# --- the cable_trace scorer's geometry --------------------------------------------------
+def test_arc_length_is_measured_along_the_cable_to_the_nearest_point():
+    straight = np.array([[0.01 * i, 0.0, 0.0] for i in range(11)])
+    assert arc_length_at(straight, np.array([0.035, 0.002, 0.0])) == pytest.approx(0.035)
+    bent = np.array([[0.0, 0.0, 0.0], [0.03, 0.0, 0.0], [0.03, 0.04, 0.0]])  # 30 + 40 mm
+    assert arc_length_at(bent, np.array([0.031, 0.02, 0.0])) == pytest.approx(0.05)
+    # a bowed span is longer than the straight line from its anchor
+    bowed = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, -0.01], [0.1, 0.0, 0.0]])
+    assert arc_length_at(bowed, bowed[-1]) - 0.1 == pytest.approx(2 * np.hypot(0.05, 0.01) - 0.1)
