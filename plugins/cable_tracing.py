@@ -7,13 +7,14 @@ comparisons:
 
 - centring: gravity and the cable's bends walk the contact along the rollers' axes; the
   pivots steer the feed (as `hold_contact_centred` does) so it walks back to the middle.
-- tension: the felt shear along the cable is its pull towards the anchor. Feeding the
-  cable towards the anchor faster than the hand moves slackens it, slower pulls it
-  taut; a proportional-integral trim of the feed holds the felt pull at a target.
+- tension: the felt shear along the cable is its pull towards the anchor. Feeding more
+  cable into the span than the hand's travel takes up slackens it, less pulls it taut;
+  a proportional-integral trim of the feed holds the felt pull at a target.
 
 The gel's shear reading on a thin indented line carries a bias from the indentation
-itself, so the pull is measured from a tare: the shear felt when the first trace on the
-grasp began, kept on the blackboard for the traces after it.
+itself, so the pull is measured from a tare: the shear felt, holding still, as the first
+trace on a grasp begins (the cable then hangs loose). It is kept on the blackboard for
+the traces after it; `retare` takes a new one (after a new grasp).
 """
 
 from __future__ import annotations
@@ -28,7 +29,6 @@ from trrg_bt.contact_kinematics import (
     FingerContact,
     ObjectTwist,
     finger_commands,
-    roller_axis,
     surface_direction,
 )
 from trrg_bt.hal import FINGERS, HandState
@@ -38,12 +38,20 @@ from trrg_bt.rotations import rotation_matrix
 from trrg_bt.tactile import TactileFrame
 
 from .base import ARM_STATE, HAND_STATE, arm_state, hand_state, run_ends
-from .object_motion import TACTILE_PORTS, ObjectMotion, contact_offset_m, felt_frames
+from .object_motion import (
+    TACTILE_PORTS,
+    ObjectMotion,
+    base_joint_half_width_m,
+    contact_offset_m,
+    felt_frames,
+    patch_vector_o,
+)
 
 ANCHOR_SIDES = ("ahead", "behind")
-MIN_FEED_COSINE = math.cos(math.radians(15.0))  # each roller rolls within 15 deg of the travel
-TRACE_ACCEL_M_S2 = 0.5
+MIN_FEED_COSINE = math.cos(math.radians(30.0))  # each roller rolls within 30 deg of the travel
+TRACE_ACCEL_M_S2 = 0.5  # the arm's ramp to the travel speed: 20 ms at 10 mm/s
 TARE_FRAMES = 15  # felt frames averaged for the tare (0.5 s at 30 Hz)
+TARE_TIMEOUT_S = 1.5  # both rollers must have felt the cable this soon for a tare
 PULL_FILTER_S = 0.2  # time constant of the felt pull's low-pass: the shear is noisy
 TARE_KEY = "/cable/shear_tare_n"
 
@@ -57,7 +65,7 @@ class TraceCable(ObjectMotion):
     class Params:
         direction: tuple[float, float, float] = param(
             "which way the hand travels, along the cable (base frame, normalised); both"
-            " rollers must feed along it within 15 deg"
+            " rollers must already roll along it, within 30 deg"
         )
         distance_m: float = param("how far to travel; SUCCESS there", range=(0.0, 0.5))
         anchor: str = param(
@@ -73,6 +81,11 @@ class TraceCable(ObjectMotion):
             " the tare (null: feed at the travel speed, ignoring shear)",
             None,
             range=(0.0, 10.0),
+        )
+        retare: bool = param(
+            "take a new tare even if an earlier trace left one on the blackboard (the first"
+            " trace after a new grasp)",
+            False,
         )
         centring_gain_1_s: float = param(
             "steering velocity per metre the contact is off the rollers' middle",
@@ -128,9 +141,10 @@ class TraceCable(ObjectMotion):
     )
     outputs = (
         Port(
-            "tension_n",
-            "the felt pull of the cable towards its anchor, both rollers, from the tare (N)",
-            "/cable/tension_n",
+            "pull_n",
+            "the felt pull of the cable towards its anchor, both rollers (one felt: twice"
+            " its), from the tare, low-passed (N)",
+            "/cable/pull_n",
         ),
         Port("shear_tare", "per finger, the shear (along, around) taken as no load (N)", TARE_KEY),
     )
@@ -139,11 +153,10 @@ class TraceCable(ObjectMotion):
     misfed: list[str]  # fingers whose rollers, at the start, do not roll along the travel
     tare_samples: dict[str, dict[int, tuple[float, float]]]  # per finger, by frame sequence
     tare_n: dict[str, tuple[float, float]] | None
-    steer_integral_m_s: np.ndarray
-    trim_integral_n_s: float
+    offset_integral: np.ndarray  # of offset_m over time (m s)
+    pull_error_integral: float  # of the pull's error over time (N s)
     last_contact_s: float
-    tension_felt_n: float  # low-passed
-    pull_felt: bool  # whether tension_felt_n has a first reading
+    pull_n: float | None  # felt, low-passed; None until first felt
     offset_m: np.ndarray  # felt contact off the rollers' middle, frame O (y, z)
 
     def start(self) -> None:
@@ -157,12 +170,12 @@ class TraceCable(ObjectMotion):
             f for f in FINGERS if not _feeds_along(f, state.fingers[f].pivot_rad, travel_o)
         ]
         self.tare_samples = {f: {} for f in FINGERS}
-        self.tare_n = self.read("shear_tare") if self.params.tension_n is not None else None
-        self.steer_integral_m_s = np.zeros(2)
-        self.trim_integral_n_s = 0.0
+        p = self.params
+        self.tare_n = None if p.tension_n is None or p.retare else self.read("shear_tare")
+        self.offset_integral = np.zeros(2)
+        self.pull_error_integral = 0.0
         self.last_contact_s = 0.0
-        self.tension_felt_n = 0.0
-        self.pull_felt = False
+        self.pull_n = None
         self.offset_m = np.zeros(2)
 
     @property
@@ -186,6 +199,7 @@ class TraceCable(ObjectMotion):
         tool_rotation = rotation_matrix(arm.tcp_pose.rotation_rad)
         travel_o = tool_rotation.T @ self.travel_base
         travel_o[0] = 0.0  # along the grasp axis nothing is fed: the base joints follow
+        travel_o /= max(float(np.linalg.norm(travel_o)), 1e-9)
         travelled_m = float(
             (np.array(arm.tcp_pose.position_m) - self.start_position_m) @ self.travel_base
         )
@@ -213,9 +227,17 @@ class TraceCable(ObjectMotion):
                 return Status.FAILURE
         if p.tension_n is not None and self.tare_n is None:
             self._take_tare(frames)  # hold still until the tare is in
-            self.ctx.arm.speed_linear((0.0,) * 6, TRACE_ACCEL_M_S2)
-            self.feedback_message = "taring the felt shear"
-            return Status.RUNNING
+            if self.tare_n is None:
+                unfelt = [f for f in FINGERS if len(self.tare_samples[f]) < TARE_FRAMES]
+                if self.elapsed_s() >= TARE_TIMEOUT_S:
+                    self.feedback_message = (
+                        f"cannot tare the felt shear: finger {' and '.join(unfelt)} felt the"
+                        f" cable in fewer than {TARE_FRAMES} frames in {TARE_TIMEOUT_S:g} s"
+                    )
+                    return Status.FAILURE
+                self.ctx.arm.speed_linear((0.0,) * 6, TRACE_ACCEL_M_S2)
+                self.feedback_message = "taring the felt shear"
+                return Status.RUNNING
         travel = p.speed_m_s * self.travel_base
         self.ctx.arm.speed_linear((*travel, 0.0, 0.0, 0.0), TRACE_ACCEL_M_S2)
         feed_m_s = p.speed_m_s + self._tension_trim_m_s(frames, state, travel_o)
@@ -230,9 +252,12 @@ class TraceCable(ObjectMotion):
             self.feedback_message = f"cannot feed the cable: {error}"
             return Status.FAILURE
         self.send(targets)
-        self.write("tension_n", self.tension_felt_n)
+        pull = ""
+        if self.pull_n is not None:
+            self.write("pull_n", self.pull_n)
+            pull = f"; pull {self.pull_n:+.2f} N"
         self.feedback_message = (
-            f"traced {travelled_m * 1000:.0f} mm; pull {self.tension_felt_n:+.2f} N; contact"
+            f"traced {travelled_m * 1000:.0f} mm{pull}; contact"
             f" {np.linalg.norm(self.offset_m) * 1000:.1f} mm off the rollers' middle"
         )
         return Status.RUNNING
@@ -255,23 +280,25 @@ class TraceCable(ObjectMotion):
 
     def _steering_o(self, frames: dict[str, TactileFrame], state: HandState) -> np.ndarray:
         """A velocity of the cable along the rollers' axes, back towards their middle: the
-        controller turns it into a steer of the pivots."""
+        controller turns it into a steer of the pivots. A tick without a frame keeps the
+        last offset and does not integrate it."""
         assert self.ctx is not None
         p = self.params
-        if not p.centre or not frames:
+        if not p.centre:
             return np.zeros(3)
-        offsets = [
-            contact_offset_m(f, frame, state.fingers[f].pivot_rad, "along")
-            for f, frame in frames.items()
-        ]
-        self.offset_m = np.mean(offsets, axis=0)
-        limit = p.max_steering_m_s / max(p.centring_integral_gain_1_s2, 1e-9)
-        self.steer_integral_m_s = np.clip(
-            self.steer_integral_m_s + self.offset_m / self.ctx.rate_hz, -limit, limit
-        )
+        if frames:
+            offsets = [
+                contact_offset_m(f, frame, state.fingers[f].pivot_rad, "along")
+                for f, frame in frames.items()
+            ]
+            self.offset_m = np.mean(offsets, axis=0)
+            limit = p.max_steering_m_s / max(p.centring_integral_gain_1_s2, 1e-9)
+            self.offset_integral = np.clip(
+                self.offset_integral + self.offset_m / self.ctx.rate_hz, -limit, limit
+            )
         steer = -(
             p.centring_gain_1_s * self.offset_m
-            + p.centring_integral_gain_1_s2 * self.steer_integral_m_s
+            + p.centring_integral_gain_1_s2 * self.offset_integral
         )
         speed = float(np.linalg.norm(steer))
         if speed > p.max_steering_m_s:
@@ -281,29 +308,36 @@ class TraceCable(ObjectMotion):
     def _tension_trim_m_s(
         self, frames: dict[str, TactileFrame], state: HandState, travel_o: np.ndarray
     ) -> float:
-        """The feed's change from the travel speed that brings the felt pull to target."""
+        """The feed's change from the travel speed that brings the felt pull to target.
+
+        A tick without a frame keeps the last pull; the error is integrated only while the
+        trim is not held at its limit the same way (no wind-up).
+        """
         assert self.ctx is not None
         p = self.params
         if p.tension_n is None or self.tare_n is None:
             return 0.0
         towards_anchor = travel_o if p.anchor == "ahead" else -travel_o
-        error_n = 0.0
         if frames:
             pulls = [
                 float(self._drag_o(f, frame, state) @ towards_anchor) for f, frame in frames.items()
             ]
             pull_n = float(np.mean(pulls)) * len(FINGERS)
-            weight = min(1.0, 1.0 / (self.ctx.rate_hz * PULL_FILTER_S)) if self.pull_felt else 1.0
-            self.pull_felt = True
-            self.tension_felt_n += weight * (pull_n - self.tension_felt_n)
-            error_n = self.tension_felt_n - p.tension_n
-        limit = p.max_trim_m_s / max(p.tension_integral_gain_m_s2_n, 1e-9)
-        self.trim_integral_n_s = float(
-            np.clip(self.trim_integral_n_s + error_n / self.ctx.rate_hz, -limit, limit)
-        )
+            if self.pull_n is None:
+                self.pull_n = pull_n
+            self.pull_n += min(1.0, 1.0 / (self.ctx.rate_hz * PULL_FILTER_S)) * (
+                pull_n - self.pull_n
+            )
+        if self.pull_n is None:
+            return 0.0
+        error_n = self.pull_n - p.tension_n
         towards_anchor_m_s = (
-            p.tension_gain_m_s_n * error_n + p.tension_integral_gain_m_s2_n * self.trim_integral_n_s
+            p.tension_gain_m_s_n * error_n
+            + p.tension_integral_gain_m_s2_n * self.pull_error_integral
         )
+        held = abs(towards_anchor_m_s) >= p.max_trim_m_s and towards_anchor_m_s * error_n > 0
+        if frames and not held:
+            self.pull_error_integral += error_n / self.ctx.rate_hz
         towards_anchor_m_s = max(-p.max_trim_m_s, min(p.max_trim_m_s, towards_anchor_m_s))
         # the rollers feed the cable against the travel: more of it towards an anchor
         # ahead is a slower feed, towards one behind a faster one
@@ -313,18 +347,12 @@ class TraceCable(ObjectMotion):
         """The drag the cable exerts on finger's gel beyond the tare, in frame O (N)."""
         assert self.tare_n is not None
         along_n, around_n = np.subtract(frame.shear_n, self.tare_n[finger])
-        pivot_rad = state.fingers[finger].pivot_rad
-        # the patch's y (around) runs against the way a positive roller speed moves it
-        return along_n * roller_axis(finger, pivot_rad) - around_n * surface_direction(
-            finger, pivot_rad
-        )
+        return patch_vector_o(finger, state.fingers[finger].pivot_rad, along_n, around_n)
 
     def _contacts(self, state: HandState) -> dict[str, FingerContact]:
-        """Both contacts on the grasp axis at the base joints' half-width (a translation
-        does not depend on it)."""
-        fingers = state.fingers
-        d_m = max(0.0005, (fingers["A"].grip_position_m + fingers["B"].grip_position_m) / 2)
-        return {f: FingerContact(d_m) for f in FINGERS}
+        """Both contacts on the grasp axis at the base joints' half-width, at the rollers'
+        mid-length (the centring keeps them near it)."""
+        return {f: FingerContact(base_joint_half_width_m(state)) for f in FINGERS}
 
     def _anchor_words(self) -> str:
         return "towards its anchor" if self.params.anchor == "ahead" else "away from its anchor"

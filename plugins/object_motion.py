@@ -139,7 +139,7 @@ class SetObjectTwist(ObjectMotion):
     def half_width_m(self, state: HandState) -> float:
         """The object's half-width at the contacts: the base joints put the roller surfaces
         this far from the hand's mid-plane on average."""
-        return _half_width_m(state)
+        return base_joint_half_width_m(state)
 
     def contacts(self, state: HandState) -> dict[str, FingerContact]:
         d_m = self.half_width_m(state)
@@ -292,27 +292,29 @@ def felt_frames(node: TimedAction) -> dict[str, TactileFrame]:
     return {finger: frame for finger, frame in frames.items() if fresh_contact(frame)}
 
 
-def _half_width_m(state: HandState) -> float:
+def base_joint_half_width_m(state: HandState) -> float:
     """The object's half-width as the base joints measure it."""
     fingers = state.fingers
     return max(MIN_HALF_WIDTH_M, (fingers["A"].grip_position_m + fingers["B"].grip_position_m) / 2)
 
 
 def contact_offset_m(finger: str, frame: TactileFrame, pivot_rad: float, centre: str) -> np.ndarray:
-    """Where the sensed contact is, from the patch centre, in frame O's (y, z) plane (m).
-
-    The frame's x runs along the roller's positive rolling axis, its y against the way a
-    positive roller velocity moves the surface, both on the stator-fixed patch.
-    """
+    """Where the sensed contact is, from the patch centre, in frame O's (y, z) plane (m)."""
     along_mm, around_mm = frame.contact_centroid_mm
     if centre == "around":
         along_mm = 0.0
     elif centre == "along":
         around_mm = 0.0
-    offset = (
-        along_mm * roller_axis(finger, pivot_rad) - around_mm * surface_direction(finger, pivot_rad)
-    ) / 1000.0
-    return offset[1:]
+    return patch_vector_o(finger, pivot_rad, along_mm, around_mm)[1:] / 1000.0
+
+
+def patch_vector_o(finger: str, pivot_rad: float, along: float, around: float) -> np.ndarray:
+    """A vector on finger's sensing patch (its x and y components) in frame O.
+
+    The patch's x runs along the roller's positive axis, its y against the way a positive
+    roller velocity moves the surface, both fixed to the stator.
+    """
+    return along * roller_axis(finger, pivot_rad) - around * surface_direction(finger, pivot_rad)
 
 
 def felt_axis_angle_rad(finger: str, frame: TactileFrame, pivot_rad: float) -> float:
@@ -320,7 +322,7 @@ def felt_axis_angle_rad(finger: str, frame: TactileFrame, pivot_rad: float) -> f
     +-90 deg): for a pen, the angle of its long axis in the plane between the rollers."""
     d_col, d_row = frame.contact_axes[0]
     along, around = float(d_col), -float(d_row)  # image rows run against `around`
-    line = along * roller_axis(finger, pivot_rad) - around * surface_direction(finger, pivot_rad)
+    line = patch_vector_o(finger, pivot_rad, along, around)
     return _folded(math.atan2(line[2], line[1]))
 
 
@@ -412,7 +414,7 @@ class ScrewObject(ObjectMotion):
         if not frames:
             return None
         indentation_m = float(np.mean([_indentation_m(f) for f in frames.values()]))
-        d_m = _half_width_m(state) + indentation_m
+        d_m = base_joint_half_width_m(state) + indentation_m
         u_max = ROLLER.u_max
         latitudes = {
             f: max(-u_max, min(u_max, frame.contact_centroid_mm[0] / 1000.0 / ROLLER.r0_m))
@@ -435,7 +437,7 @@ class ScrewObject(ObjectMotion):
                         f"lost the object: no contact on either roller for {p.lost_after_s:g} s"
                     )
                     return Status.FAILURE
-                contacts = {f: FingerContact(_half_width_m(state)) for f in FINGERS}
+                contacts = {f: FingerContact(base_joint_half_width_m(state)) for f in FINGERS}
             else:
                 self.last_contact_s = now_s
             moved = object_twist(
@@ -445,7 +447,7 @@ class ScrewObject(ObjectMotion):
             )
             self.position_m += float(moved.linear[1]) * dt_s  # forward kinematics
         else:
-            contacts = {f: FingerContact(_half_width_m(state)) for f in FINGERS}
+            contacts = {f: FingerContact(base_joint_half_width_m(state)) for f in FINGERS}
             self.position_m += self.commanded_m_s * dt_s  # dead reckoning
         self.write("position_m", self.position_m)
         wanted_m = self.path.position_m(now_s)

@@ -16,7 +16,8 @@ from trrg_bt.testing import run_yaml
 
 QUIET_TACTILE = TactileConfig(phase_s=0.0, latency_s=0.02)  # frames at k/30 s, no noise
 ROLLER_RADIUS_M = RollerGeometry().radius_at(0.0)
-CABLE_STIFFNESS_N_M = 40.0  # pull per metre of cable fed more than the span needs (the sim's)
+CABLE_STIFFNESS_N_PER_M = 40.0  # pull per metre of cable the span is short of (as in the sim)
+SHEAR_BIAS_N = {"A": (0.10, 0.40), "B": (-0.05, -0.20)}  # what an indented line reads unloaded
 
 TRACE = """
     version: 1
@@ -28,53 +29,77 @@ TRACE = """
             - pivot: {finger: A, angle_rad: 1.5707963}
             - pivot: {finger: B, angle_rad: -1.5707963}
             - trace_cable:
-                direction: [0.0, -1.0, 0.0]
+                direction: DIRECTION
                 distance_m: 0.08
                 anchor: ANCHOR
                 centre: false
                 tension_n: TENSION
 """
+BACK_AND_FORTH = """
+    version: 1
+    main: t
+    trees:
+      t:
+        sequence:
+          children:
+            - pivot: {finger: A, angle_rad: 1.5707963}
+            - pivot: {finger: B, angle_rad: -1.5707963}
+            - trace_cable:
+                {direction: [0.0, -1.0, 0.0], distance_m: 0.06, anchor: ahead, centre: false,
+                 tension_n: 0.3}
+            - trace_cable:
+                {direction: [0.0, 1.0, 0.0], distance_m: 0.06, anchor: behind, centre: false,
+                 tension_n: 0.3}
+"""
 
 
 class ScriptedCable:
-    """A taut cable between the rollers and an anchor: its pull grows with the cable the
-    rollers feed into the span beyond what the hand's travel makes room for (an anchor
-    ahead: fed faster than the hand moves; behind: slower). The pull reaches the gels as
-    shear around each roller, opposite in the two patches' frames at pivots +90/-90 deg,
-    where both roll along base -y."""
+    """A cable between the rollers and an anchor at base -y: its pull grows as the span
+    gets shorter of cable than the hand's distance from the anchor needs (moving towards
+    it: fed through faster than the hand moves; away: slower). The pull reaches the gels
+    as shear around each roller, opposite in the two patches' frames at pivots +90/-90 deg
+    where both roll along base y, on top of a bias each gel reads with no load."""
 
-    def __init__(self, anchor: str):
-        self.anchor, self.backend = anchor, None
+    def __init__(self):
+        self.backend = None
         self.pull_n, self.last_s = 0.0, 0.0
 
     def shear_n(self, finger: str, time_s: float) -> tuple[float, float]:
         if finger == "A":
             dt_s, self.last_s = time_s - self.last_s, time_s
             state = self.backend.devices.hand.state.fingers["A"]
-            feed_m_s = abs(state.roller_velocity_rad_s) * ROLLER_RADIUS_M
-            hand_m_s = float(np.linalg.norm(self.backend.devices.arm.read().tcp_speed[:3]))
-            excess_m_s = feed_m_s - hand_m_s if self.anchor == "ahead" else hand_m_s - feed_m_s
-            self.pull_n += CABLE_STIFFNESS_N_M * excess_m_s * dt_s
-        # the drag towards an anchor ahead (along A's surface direction at +90 deg) reads
-        # as -around on A, +around on B
-        half = self.pull_n / 2 if self.anchor == "ahead" else -self.pull_n / 2
-        return (0.0, -half) if finger == "A" else (0.0, half)
+            # relative to the hand, A's surface at +90 deg, and the cable with it, moves
+            # along base -y at a positive speed: out of the span
+            surface_y_m_s = -state.roller_velocity_rad_s * ROLLER_RADIUS_M
+            hand_y_m_s = float(self.backend.devices.arm.read().tcp_speed[1])
+            # the span (anchor at -y) needs the hand's move more and loses what leaves it
+            short_m_s = hand_y_m_s + surface_y_m_s
+            self.pull_n += CABLE_STIFFNESS_N_PER_M * short_m_s * dt_s
+        # the drag towards the anchor (base -y: along A's surface direction) reads as
+        # -around on A and +around on B
+        half = self.pull_n / 2
+        along, around = SHEAR_BIAS_N[finger]
+        return (along, around - half) if finger == "A" else (along, around + half)
 
 
-def trace(mock_backend, anchor: str, tension: str, **script):
-    cable = ScriptedCable(anchor)
+def trace(mock_backend, text: str, normal_force_n=lambda t: 2.0, finger_b_force_n=None):
+    cable = ScriptedCable()
+    forces = {"A": normal_force_n, "B": finger_b_force_n or normal_force_n}
     scripts = {
-        f: TactileScript(
-            normal_force_n=script.get("normal_force_n", lambda t: 2.0),
-            shear_n=lambda t, f=f: cable.shear_n(f, t),
-        )
+        f: TactileScript(normal_force_n=forces[f], shear_n=lambda t, f=f: cable.shear_n(f, t))
         for f in ("A", "B")
     }
     backend = mock_backend("empty", tactile=QUIET_TACTILE, scripts=scripts)
     cable.backend = backend
-    text = TRACE.replace("ANCHOR", anchor).replace("TENSION", tension)
-    result, board = run_yaml(text, backend, timeout_s=20.0)
+    result, board = run_yaml(text, backend, timeout_s=25.0)
     return result, board, cable, backend
+
+
+def one_trace(anchor: str, tension: str) -> str:
+    """Towards the scripted cable's anchor at base -y, or away from it."""
+    direction = "[0.0, -1.0, 0.0]" if anchor == "ahead" else "[0.0, 1.0, 0.0]"
+    text = TRACE.replace("DIRECTION", direction)
+    return text.replace("ANCHOR", anchor).replace("TENSION", tension)
 
 
 def travelled_m(backend) -> float:
@@ -84,16 +109,24 @@ def travelled_m(backend) -> float:
 
 @pytest.mark.parametrize("anchor", ["ahead", "behind"])
 def test_the_felt_pull_is_held_at_its_target_towards_or_away_from_the_anchor(mock_backend, anchor):
-    result, board, cable, backend = trace(mock_backend, anchor, "0.3")
+    result, board, cable, backend = trace(mock_backend, one_trace(anchor, "0.3"))
     assert result.outcome == "success", result.message
     assert travelled_m(backend) == pytest.approx(0.08, abs=0.002)
-    assert board.get("/cable/tension_n") == pytest.approx(0.3, abs=0.05)
+    assert board.get("/cable/pull_n") == pytest.approx(0.3, abs=0.05)
+    assert cable.pull_n == pytest.approx(0.3, abs=0.05)  # the gels' bias taken out
+
+
+def test_a_second_trace_keeps_the_first_ones_tare_and_the_pull(mock_backend):
+    """Back the other way the cable is already taut: a new tare would take its pull for
+    none and pull it twice as hard."""
+    result, board, cable, backend = trace(mock_backend, BACK_AND_FORTH)
+    assert result.outcome == "success", result.message
+    assert travelled_m(backend) == pytest.approx(0.0, abs=0.003)  # there and back
     assert cable.pull_n == pytest.approx(0.3, abs=0.05)
-    assert board.get("/cable/shear_tare_n") == {"A": (0.0, 0.0), "B": (0.0, 0.0)}
 
 
 def test_without_a_tension_target_the_rollers_feed_at_the_travel_speed(mock_backend):
-    result, _, cable, backend = trace(mock_backend, "ahead", "null")
+    result, _, cable, backend = trace(mock_backend, one_trace("ahead", "null"))
     assert result.outcome == "success", result.message
     assert abs(cable.pull_n) < 0.02  # the cable neither pulled taut nor pushed slack
     assert travelled_m(backend) == pytest.approx(0.08, abs=0.002)
@@ -115,10 +148,16 @@ def test_rollers_that_cannot_feed_along_one_line_are_refused_with_what_to_do(moc
 
 def test_losing_the_cable_fails_the_trace(mock_backend):
     result, *_ = trace(
-        mock_backend, "ahead", "0.3", normal_force_n=lambda t: 2.0 if t < 1.5 else 0.0
+        mock_backend, one_trace("ahead", "0.3"), normal_force_n=lambda t: 2.0 if t < 2.0 else 0.0
     )
     assert result.outcome == "failure"
     assert "dropped the cable" in result.message
+
+
+def test_a_roller_that_never_feels_the_cable_cannot_be_tared(mock_backend):
+    result, *_ = trace(mock_backend, one_trace("ahead", "0.3"), finger_b_force_n=lambda t: 0.0)
+    assert result.outcome == "failure"
+    assert "cannot tare the felt shear: finger B" in result.message
 
 
 def test_a_zero_distance_is_refused():

@@ -106,7 +106,7 @@ def test_every_scene_builds_the_same_for_a_seed_and_starts_at_rest(scene):
     before = backend.ground_truth()
     tick(backend, 0.2)
     after = backend.ground_truth()
-    tolerance_m = 0.005 if scene == "cable" else 1e-4  # a cable settles as it hangs
+    tolerance_m = 0.005 if scene == "cable" else 1e-4  # a cable's free end droops a little
     for name, body in before.objects.items():
         moved_m = np.linalg.norm(np.subtract(after.objects[name].position_m, body.position_m))
         assert moved_m < tolerance_m, f"{scene}: {name} moved {moved_m * 1000:.2f} mm at rest"

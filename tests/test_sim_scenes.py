@@ -49,7 +49,7 @@ def test_every_sim_scene_compiles_steps_and_is_deterministic_for_a_seed(scene):
     assert after.faults == () and np.all(np.isfinite(first.data.qpos))
     np.testing.assert_array_equal(first.data.qpos, second.data.qpos)
     assert after.objects == again.objects
-    tolerance_m = 0.005 if scene == "cable" else 1e-4  # a cable settles as it hangs
+    tolerance_m = 0.005 if scene == "cable" else 1e-4  # a cable's free end droops a little
     for name, body in before.objects.items():
         moved_m = np.linalg.norm(np.subtract(after.objects[name].position_m, body.position_m))
         assert moved_m < tolerance_m, f"{scene}: {name} moved {moved_m * 1000:.2f} mm at rest"

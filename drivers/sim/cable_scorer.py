@@ -7,8 +7,8 @@ that point; and the cable's pull on the rollers towards the anchor, its tension.
 towards the anchor is how far that arc length fell from its start to its least; away, how
 far it then rose. Success needs all of:
 
-- each way at least `CABLE_TRACED_FRACTION` of the tree's `trace_distance_m` (the rest is
-  the cable slipping through the rollers);
+- each way at least `CABLE_TRACED_FRACTION` of the tree's `trace_distance_m` (arc length
+  on the cable: where the cable is carried along with the hand, it is not traced);
 - no spell of `CABLE_DROP_S` with neither roller on the cable;
 - taut: the span never longer than the straight line from anchor to grasp by more than
   `CABLE_EXCESS_M` (a slack cable bows), and, while a `trace_cable` node runs, once the
@@ -35,7 +35,7 @@ CABLE_TAUT_N = 0.1
 CABLE_TAKE_UP_S = 2.0
 CABLE_SLACK_S = 0.5
 CABLE_NODE_TYPE = "trace_cable"
-CABLE_CONTACT = "flex"  # MuJoCo names a flex's side of a contact so
+CABLE_CONTACT = "flex"  # ground truth's name for a flex's side of a contact (truth.py)
 
 
 class CableScorer(SampledScorer):
@@ -85,7 +85,8 @@ class CableScorer(SampledScorer):
 
     def _judge_tension(self, run, truth, towards_anchor: np.ndarray) -> None:
         """Add the time since the last sample to `slack_s` if the tension is low while a
-        trace runs, past the take-up time."""
+        trace runs, past the take-up time (samples come only while the cable is touched, so
+        a short gap in the touch counts with the low tension after it)."""
         previous_s, self._last_sample_s = self._last_sample_s, truth.time_s
         if not _trace_running(run):
             return

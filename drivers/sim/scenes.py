@@ -99,7 +99,7 @@ ELLIPSE_START_GAP_M = 0.01
 CABLE_SPAN_RANGE_M = (0.09, 0.11)  # anchor to the grasp
 CABLE_FREE_END_RANGE_M = (0.06, 0.07)  # beyond the grasp
 CABLE_RADIUS_RANGE_M = (0.0015, 0.0025)
-CABLE_DENSITY_RANGE_KG_M = (0.015, 0.03)
+CABLE_DENSITY_RANGE_KG_PER_M = (0.015, 0.03)
 CABLE_FRICTION_RANGE = (0.4, 0.8)
 CABLE_TILT_RANGE_RAD = (-math.radians(3.0), math.radians(3.0))  # off horizontal, and yaw
 CABLE_HEIGHT_RANGE_M = (-0.003, 0.003)  # crossing point off the rollers' mid-length
@@ -319,7 +319,7 @@ def build_cable(rng: np.random.Generator) -> SimSceneConfig:
     cable = CableConfig(
         length_m=length_m,
         radius_m=radius_m,
-        mass_kg=length_m * _uniform(rng, CABLE_DENSITY_RANGE_KG_M),
+        mass_kg=length_m * _uniform(rng, CABLE_DENSITY_RANGE_KG_PER_M),
         friction=_uniform(rng, CABLE_FRICTION_RANGE),
         anchor_m=tuple((crossing - span_m * np.array(direction)).tolist()),
         direction=direction,
