@@ -4,14 +4,18 @@ and the geometry its scorer measures the cable with."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
+from py_trees.common import Status
 
 from trrg_bt.drivers.mock.config import TactileConfig, TactileScript
-from trrg_bt.drivers.sim.cable_scorer import arc_length_at
+from trrg_bt.drivers.sim.cable_scorer import CableScorer, arc_length_at
 from trrg_bt.params import ParamValueError
 from trrg_bt.plugins.cable_tracing import TraceCable
 from trrg_bt.roller_geometry import RollerGeometry
+from trrg_bt.scoring import Verdict
 from trrg_bt.testing import run_yaml
 
 QUIET_TACTILE = TactileConfig(phase_s=0.0, latency_s=0.02)  # frames at k/30 s, no noise
@@ -179,3 +183,76 @@ def test_arc_length_is_measured_along_the_cable_to_the_nearest_point():
     # a bowed span is longer than the straight line from its anchor
     bowed = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, -0.01], [0.1, 0.0, 0.0]])
     assert arc_length_at(bowed, bowed[-1]) - 0.1 == pytest.approx(2 * np.hypot(0.05, 0.01) - 0.1)
+
+
+# --- the cable_trace scorer's verdict, on a scripted world ------------------------------
+class FakeTruth:
+    """The ground truth the scorer reads: a straight cable along base y from its anchor at
+    y = -0.1 m, the rollers on it at `grasp_y_m` (or not), pulling towards the anchor."""
+
+    def __init__(self, time_s: float, grasp_y_m: float | None, tension_n: float):
+        self.time_s = time_s
+        self.objects = {
+            f"cable_{i}": SimpleNamespace(position_m=(0.0, -0.1 + 0.01 * i, 0.0))
+            for i in range(1, 17)
+        }
+        self.grasp_y_m = grasp_y_m
+        pull = (0.0, -tension_n / 2, 0.0)  # on each roller, towards the anchor
+        self.fingers = {f: SimpleNamespace(contact_force_n=pull) for f in ("A", "B")}
+
+    def contacts_between(self, a: str, b: str):
+        if self.grasp_y_m is None:
+            return []
+        return [SimpleNamespace(position_m=(0.0, self.grasp_y_m, 0.0))]
+
+
+def score(samples) -> Verdict:
+    """Feed (time, grasp_y, tension) samples, a trace running throughout, to the scorer."""
+    scorer = CableScorer(
+        np.array([0.0, -0.1, 0.0]), tuple(f"cable_{i}" for i in range(1, 17)), 0.05
+    )
+    trace = SimpleNamespace(
+        behaviour=SimpleNamespace(type_name="trace_cable", status=Status.RUNNING)
+    )
+    for time_s, grasp_y_m, tension_n in samples:
+        truth = FakeTruth(time_s, grasp_y_m, tension_n)
+        run = SimpleNamespace(
+            backend=SimpleNamespace(ground_truth=lambda t=truth: t),
+            tree=SimpleNamespace(nodes=[trace]),
+        )
+        scorer.sample(run)
+    return scorer.verdict()
+
+
+def there_and_back(tension_n=lambda t: 0.5, touched=lambda t: True):
+    """10 s at 50 Hz: 50 mm towards the anchor, then back."""
+    samples = []
+    for k in range(501):
+        t = k * 0.02
+        y = -0.01 * t if t <= 5.0 else -0.05 + 0.01 * (t - 5.0)
+        samples.append((t, y if touched(t) else None, tension_n(t)))
+    return samples
+
+
+def test_the_scorer_passes_a_taut_trace_both_ways():
+    verdict = score(there_and_back())
+    assert verdict.success, verdict.detail
+    assert "traced 50.0 mm towards the anchor and 50.0 mm back" in verdict.detail
+
+
+def test_the_scorer_allows_the_take_up_but_not_a_slack_cable_after_it():
+    assert score(there_and_back(tension_n=lambda t: 0.0 if t < 1.9 else 0.5)).success
+    verdict = score(there_and_back(tension_n=lambda t: 0.0 if t < 3.0 else 0.5))
+    assert not verdict.success and "went slack" in verdict.detail
+
+
+def test_the_scorer_finds_a_drop_and_tolerates_a_flicker():
+    assert score(there_and_back(touched=lambda t: not 3.0 <= t < 3.1)).success
+    verdict = score(there_and_back(touched=lambda t: t < 3.0))
+    assert not verdict.success and "dropped the cable at 3.0 s" in verdict.detail
+
+
+def test_the_scorer_wants_the_distance_each_way():
+    short = [(t, y if t <= 5.0 else -0.05 + 0.5 * (y + 0.05), n) for t, y, n in there_and_back()]
+    verdict = score(short)
+    assert not verdict.success and "traced too little" in verdict.detail
