@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import yaml
 from py_trees.common import Status
 
 from trrg_bt.drivers.mock.config import TactileConfig, TactileScript
@@ -23,38 +24,23 @@ ROLLER_RADIUS_M = RollerGeometry().radius_at(0.0)
 CABLE_STIFFNESS_N_PER_M = 40.0  # pull per metre of cable the span is short of (as in the sim)
 SHEAR_BIAS_N = {"A": (0.10, 0.40), "B": (-0.05, -0.20)}  # what an indented line reads unloaded
 
-TRACE = """
-    version: 1
-    main: t
-    trees:
-      t:
-        sequence:
-          children:
-            - pivot: {finger: A, angle_rad: 1.5707963}
-            - pivot: {finger: B, angle_rad: -1.5707963}
-            - trace_cable:
-                direction: DIRECTION
-                distance_m: 0.08
-                anchor: ANCHOR
-                centre: false
-                tension_n: TENSION
-"""
-BACK_AND_FORTH = """
-    version: 1
-    main: t
-    trees:
-      t:
-        sequence:
-          children:
-            - pivot: {finger: A, angle_rad: 1.5707963}
-            - pivot: {finger: B, angle_rad: -1.5707963}
-            - trace_cable:
-                {direction: [0.0, -1.0, 0.0], distance_m: 0.06, anchor: ahead, centre: false,
-                 tension_n: 0.3}
-            - trace_cable:
-                {direction: [0.0, 1.0, 0.0], distance_m: 0.06, anchor: behind, centre: false,
-                 tension_n: 0.3}
-"""
+ROLL_ALONG_Y_RAD = {"A": 1.5707963, "B": -1.5707963}  # both rollers roll along base y
+
+
+def pivoted_tree(*traces: dict) -> str:
+    """A tree that pivots the rollers to roll along base y, then runs the traces in turn."""
+    steps = [{"pivot": {"finger": f, "angle_rad": a}} for f, a in ROLL_ALONG_Y_RAD.items()]
+    steps += [{"trace_cable": {"centre": False, **trace}} for trace in traces]
+    tree = {"sequence": {"children": steps}}
+    return yaml.safe_dump({"version": 1, "main": "t", "trees": {"t": tree}}, sort_keys=False)
+
+
+TOWARDS = {"direction": [0.0, -1.0, 0.0], "anchor": "ahead"}  # the scripted anchor: base -y
+AWAY = {"direction": [0.0, 1.0, 0.0], "anchor": "behind"}
+BACK_AND_FORTH = pivoted_tree(
+    {**TOWARDS, "distance_m": 0.06, "tension_n": 0.3},
+    {**AWAY, "distance_m": 0.06, "tension_n": 0.3},
+)
 
 
 class ScriptedCable:
@@ -99,11 +85,10 @@ def trace(mock_backend, text: str, normal_force_n=lambda t: 2.0, finger_b_force_
     return result, board, cable, backend
 
 
-def one_trace(anchor: str, tension: str) -> str:
-    """Towards the scripted cable's anchor at base -y, or away from it."""
-    direction = "[0.0, -1.0, 0.0]" if anchor == "ahead" else "[0.0, 1.0, 0.0]"
-    text = TRACE.replace("DIRECTION", direction)
-    return text.replace("ANCHOR", anchor).replace("TENSION", tension)
+def one_trace(anchor: str, tension_n: float | None) -> str:
+    """80 mm towards the scripted cable's anchor (ahead), or away from it (behind)."""
+    way = TOWARDS if anchor == "ahead" else AWAY
+    return pivoted_tree({**way, "distance_m": 0.08, "tension_n": tension_n})
 
 
 def travelled_m(backend) -> float:
@@ -113,7 +98,7 @@ def travelled_m(backend) -> float:
 
 @pytest.mark.parametrize("anchor", ["ahead", "behind"])
 def test_the_felt_pull_is_held_at_its_target_towards_or_away_from_the_anchor(mock_backend, anchor):
-    result, board, cable, backend = trace(mock_backend, one_trace(anchor, "0.3"))
+    result, board, cable, backend = trace(mock_backend, one_trace(anchor, 0.3))
     assert result.outcome == "success", result.message
     assert travelled_m(backend) == pytest.approx(0.08, abs=0.002)
     assert board.get("/cable/pull_n") == pytest.approx(0.3, abs=0.05)
@@ -130,7 +115,7 @@ def test_a_second_trace_keeps_the_first_ones_tare_and_the_pull(mock_backend):
 
 
 def test_without_a_tension_target_the_rollers_feed_at_the_travel_speed(mock_backend):
-    result, _, cable, backend = trace(mock_backend, one_trace("ahead", "null"))
+    result, _, cable, backend = trace(mock_backend, one_trace("ahead", None))
     assert result.outcome == "success", result.message
     assert abs(cable.pull_n) < 0.02  # the cable neither pulled taut nor pushed slack
     assert travelled_m(backend) == pytest.approx(0.08, abs=0.002)
@@ -152,14 +137,14 @@ def test_rollers_that_cannot_feed_along_one_line_are_refused_with_what_to_do(moc
 
 def test_losing_the_cable_fails_the_trace(mock_backend):
     result, *_ = trace(
-        mock_backend, one_trace("ahead", "0.3"), normal_force_n=lambda t: 2.0 if t < 2.0 else 0.0
+        mock_backend, one_trace("ahead", 0.3), normal_force_n=lambda t: 2.0 if t < 2.0 else 0.0
     )
     assert result.outcome == "failure"
     assert "dropped the cable" in result.message
 
 
 def test_a_roller_that_never_feels_the_cable_cannot_be_tared(mock_backend):
-    result, *_ = trace(mock_backend, one_trace("ahead", "0.3"), finger_b_force_n=lambda t: 0.0)
+    result, *_ = trace(mock_backend, one_trace("ahead", 0.3), finger_b_force_n=lambda t: 0.0)
     assert result.outcome == "failure"
     assert "cannot tare the felt shear: finger B" in result.message
 
