@@ -40,6 +40,7 @@ from trrg_bt.tactile import TactileFrame
 from .base import ARM_STATE, HAND_STATE, arm_state, hand_state, run_ends
 from .object_motion import (
     TACTILE_PORTS,
+    CentringLoop,
     ObjectMotion,
     base_joint_half_width_m,
     contact_offset_m,
@@ -153,11 +154,10 @@ class TraceCable(ObjectMotion):
     misfed: list[str]  # fingers whose rollers, at the start, do not roll along the travel
     tare_samples: dict[str, dict[int, tuple[float, float]]]  # per finger, by frame sequence
     tare_n: dict[str, tuple[float, float]] | None
-    offset_integral: np.ndarray  # of offset_m over time (m s)
+    centring: CentringLoop
     pull_error_integral: float  # of the pull's error over time (N s)
     last_contact_s: float
     pull_n: float | None  # felt, low-passed; None until first felt
-    offset_m: np.ndarray  # felt contact off the rollers' middle, frame O (y, z)
 
     def start(self) -> None:
         super().start()
@@ -172,11 +172,12 @@ class TraceCable(ObjectMotion):
         self.tare_samples = {f: {} for f in FINGERS}
         p = self.params
         self.tare_n = None if p.tension_n is None or p.retare else self.read("shear_tare")
-        self.offset_integral = np.zeros(2)
+        self.centring = CentringLoop(
+            p.centring_gain_1_s, p.centring_integral_gain_1_s2, p.max_steering_m_s
+        )
         self.pull_error_integral = 0.0
         self.last_contact_s = 0.0
         self.pull_n = None
-        self.offset_m = np.zeros(2)
 
     @property
     def uses_touch(self) -> bool:
@@ -258,7 +259,7 @@ class TraceCable(ObjectMotion):
             pull = f"; pull {self.pull_n:+.2f} N"
         self.feedback_message = (
             f"traced {travelled_m * 1000:.0f} mm{pull}; contact"
-            f" {np.linalg.norm(self.offset_m) * 1000:.1f} mm off the rollers' middle"
+            f" {np.linalg.norm(self.centring.offset_m) * 1000:.1f} mm off the rollers' middle"
         )
         return Status.RUNNING
 
@@ -291,19 +292,8 @@ class TraceCable(ObjectMotion):
                 contact_offset_m(f, frame, state.fingers[f].pivot_rad, "along")
                 for f, frame in frames.items()
             ]
-            self.offset_m = np.mean(offsets, axis=0)
-            limit = p.max_steering_m_s / max(p.centring_integral_gain_1_s2, 1e-9)
-            self.offset_integral = np.clip(
-                self.offset_integral + self.offset_m / self.ctx.rate_hz, -limit, limit
-            )
-        steer = -(
-            p.centring_gain_1_s * self.offset_m
-            + p.centring_integral_gain_1_s2 * self.offset_integral
-        )
-        speed = float(np.linalg.norm(steer))
-        if speed > p.max_steering_m_s:
-            steer *= p.max_steering_m_s / speed
-        return np.array([0.0, *steer])
+            self.centring.feel(np.mean(offsets, axis=0), 1.0 / self.ctx.rate_hz)
+        return np.array([0.0, *self.centring.correction_m_s()])
 
     def _tension_trim_m_s(
         self, frames: dict[str, TactileFrame], state: HandState, travel_o: np.ndarray

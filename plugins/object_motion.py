@@ -16,7 +16,7 @@ the object by forward kinematics from the rollers' measured motion.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from py_trees.common import Status
@@ -49,6 +49,35 @@ CENTRE_CHOICES = ("both", "around", "along")
 MIN_HALF_WIDTH_M = 0.0005  # thinner than this the object is not between the rollers
 ROLLER = RollerGeometry()  # the paper's barrel
 MIN_SWING_COSINE = 0.5  # beyond a 60 deg swing the rollers barely turn the object
+
+
+@dataclass
+class CentringLoop:
+    """A felt offset pulled back to zero: a proportional-integral velocity, capped at
+    `max_m_s`. The integral is clamped where alone it would reach the cap, so it holds
+    against a steady walk (gravity, a drifting contact) without winding up past it."""
+
+    gain_1_s: float
+    integral_gain_1_s2: float
+    max_m_s: float
+    offset_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    offset_integral: np.ndarray = field(default_factory=lambda: np.zeros(2))  # m s
+
+    def feel(self, offset_m: np.ndarray, dt_s: float) -> None:
+        """The offset felt this tick, for `dt_s`."""
+        self.offset_m = np.asarray(offset_m, float)
+        limit = self.max_m_s / max(self.integral_gain_1_s2, 1e-9)
+        self.offset_integral = np.clip(self.offset_integral + self.offset_m * dt_s, -limit, limit)
+
+    def correction_m_s(self) -> np.ndarray:
+        """The velocity that moves the offset back towards zero."""
+        correction = -(
+            self.gain_1_s * self.offset_m + self.integral_gain_1_s2 * self.offset_integral
+        )
+        speed = float(np.hypot(*correction))
+        if speed > self.max_m_s:
+            correction *= self.max_m_s / speed
+        return correction
 
 
 class ObjectMotion(TimedAction):
@@ -200,17 +229,16 @@ class HoldContactCentred(SetObjectTwist):
             "/object/axis_rad",
         ),
     )
-    offset_integral_m_s: np.ndarray
+    centring: CentringLoop
     axis_angle_rad: float  # the felt long axis about frame O's x, from its y
     swing_rad: float  # ... and from the rollers' axes
     last_contact_s: float
-    offset_m: np.ndarray  # the latest sensed offset (y, z in frame O), for feedback
     indentation_m: float
 
     def start(self) -> None:
         super().start()
-        self.offset_integral_m_s = np.zeros(2)
-        self.offset_m = np.zeros(2)
+        p = self.params
+        self.centring = CentringLoop(p.gain_1_s, p.integral_gain_1_s2, p.max_correction_m_s)
         self.indentation_m = 0.0
         self.axis_angle_rad = 0.0
         self.swing_rad = 0.0
@@ -234,11 +262,8 @@ class HoldContactCentred(SetObjectTwist):
         ]
         offset = np.mean(offsets, axis=0)
         offset[np.abs(offset) < p.deadband_mm / 1000] = 0.0
-        self.offset_m = offset
         assert self.ctx is not None
-        dt_s = 1.0 / self.ctx.rate_hz
-        limit = p.max_correction_m_s / max(p.integral_gain_1_s2, 1e-9)
-        self.offset_integral_m_s = np.clip(self.offset_integral_m_s + offset * dt_s, -limit, limit)
+        self.centring.feel(offset, 1.0 / self.ctx.rate_hz)
         depths = [_indentation_m(frame) for frame in frames.values()]
         self.indentation_m = float(np.mean(depths))
         angles = [
@@ -255,12 +280,8 @@ class HoldContactCentred(SetObjectTwist):
 
     def object_twist(self, state: HandState) -> ObjectTwist:
         p = self.params
-        correction = -(p.gain_1_s * self.offset_m + p.integral_gain_1_s2 * self.offset_integral_m_s)
-        speed = float(np.hypot(*correction))
-        if speed > p.max_correction_m_s:
-            correction *= p.max_correction_m_s / speed
         linear = np.array(p.translation_m_s, float)
-        linear[1:] += correction
+        linear[1:] += self.centring.correction_m_s()
         angular = np.array(p.rotation_rad_s, float)
         if p.swing_compensation:
             angular[1] /= max(MIN_SWING_COSINE, math.cos(self.swing_rad))
@@ -278,7 +299,7 @@ class HoldContactCentred(SetObjectTwist):
         )
 
     def describe(self, targets) -> str:
-        offset_mm = self.offset_m * 1000
+        offset_mm = self.centring.offset_m * 1000
         return (
             f"{super().describe(targets)}; contact off centre by"
             f" ({offset_mm[0]:+.1f}, {offset_mm[1]:+.1f}) mm (y, z); long axis at"

@@ -218,13 +218,10 @@ def build_card_deck(rng: np.random.Generator) -> SimSceneConfig:
         @ rotation_matrix((0.0, -math.pi / 2, 0.0))
         @ rotation_matrix(TOOL_DOWN_RAD)
     )
-    midpoint_in_tool = np.array([0.0, 0.0, hand.roller_center_z_m])
-    tcp = np.array([DECK_ROLLERS_X_M, 0.0, mid_z]) - rotation @ midpoint_in_tool
-    rotation_rad = tuple(float(v) for v in rotation_vector(rotation))
     return replace(
         base,
         scene="card_deck",
-        tcp_pose=Pose(tuple(float(v) for v in tcp), rotation_rad),
+        tcp_pose=_tcp_with_rollers_at((DECK_ROLLERS_X_M, 0.0, mid_z), rotation, hand),
         grip_start_m=(DECK_START_GRIP_M, DECK_START_GRIP_M),
         contact=replace(base.contact, timestep_s=DECK_TIMESTEP_S),
         objects=(deck,),
@@ -304,8 +301,7 @@ def build_cable(rng: np.random.Generator) -> SimSceneConfig:
     home = _jittered(rng, TCP_HOME_M)
     x, y, z = _roller_centre_m(home, base.hand)
     tilted = rotation_matrix(TOOL_DOWN_RAD) @ rotation_matrix((math.pi / 2 - CABLE_PIVOT_RAD, 0, 0))
-    tcp = np.array([x, y, z]) - tilted @ np.array([0.0, 0.0, base.hand.roller_center_z_m])
-    tcp_pose = Pose(tuple(tcp.tolist()), tuple(rotation_vector(tilted).tolist()))
+    tcp_pose = _tcp_with_rollers_at((x, y, z), tilted, base.hand)
     span_m = _uniform(rng, CABLE_SPAN_RANGE_M)
     length_m = span_m + _uniform(rng, CABLE_FREE_END_RANGE_M)
     pitch, yaw = (_uniform(rng, CABLE_TILT_RANGE_RAD) for _ in range(2))
@@ -489,6 +485,14 @@ def _uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
 def _jittered(rng: np.random.Generator, position_m: tuple[float, float, float]) -> Pose:
     jitter = rng.uniform(-TCP_JITTER_M, TCP_JITTER_M, 3)
     return Pose(tuple(float(p + j) for p, j in zip(position_m, jitter, strict=True)), TOOL_DOWN_RAD)
+
+
+def _tcp_with_rollers_at(
+    centre_m: tuple[float, float, float], rotation: np.ndarray, hand: HandParams
+) -> Pose:
+    """The TCP pose, turned by `rotation`, that puts the roller centres' midpoint there."""
+    tcp = np.asarray(centre_m) - rotation @ np.array([0.0, 0.0, hand.roller_center_z_m])
+    return Pose(tuple(float(v) for v in tcp), tuple(float(v) for v in rotation_vector(rotation)))
 
 
 def _roller_centre_m(tcp_pose: Pose, hand: HandParams) -> tuple[float, float, float]:
