@@ -218,6 +218,12 @@ def _ellipse(ellipse: EllipseConfig, table_z_m: float) -> ObjectMjcf:
     return ObjectMjcf(asset, body + "".join(posts), ("ellipse",))
 
 
+# as hard as the other contacts (ContactConfig.solimp): at MuJoCo's default impedance for
+# flexes the pinched cable sank 1.7 mm into the rollers at 2 N (the gel itself gives 0.13 mm),
+# and the tactile image showed that as a 1.7 mm deep indentation
+CABLE_CONTACT_SOLIMP = (0.99, 0.999, 0.0001, 0.5, 2.0)
+
+
 def _cable(cable: CableConfig, table_z_m: float) -> ObjectMjcf:
     """A rod from a pinned end along its direction (flexcomp dim=1, elastic, inextensible)."""
     spacing_m = cable.length_m / (cable.n_vertices - 1)
@@ -239,7 +245,8 @@ def _cable(cable: CableConfig, table_z_m: float) -> ObjectMjcf:
         f'<pin id="0"/>'
         f'<elasticity young="{fmt(cable.young_pa)}" poisson="0.3" damping="0.002"/>'
         f'<edge equality="true" solref="0.002 1"/>'
-        f'<contact condim="4" {_friction(cable.friction)} solref="0.004 1"/>'
+        f'<contact condim="4" {_friction(cable.friction)} solref="0.004 1"'
+        f' solimp="{fmt(*CABLE_CONTACT_SOLIMP)}"/>'
         f"</flexcomp>"
         f"</body>"
     )
