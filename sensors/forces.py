@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: shear stiffness fitted on marker motion with its parallax removed
 
 
 @dataclass(frozen=True)

@@ -3,8 +3,9 @@
 Per frame (Materials and Methods: Encoding, Surface Projection, 3D Reconstruction, Marker
 Tracking): unwarp the raw image onto the roller surface; find the no-contact reference
 from the encoder band; photometric stereo on the difference -> depth -> contact features;
-markers detected and tracked against the reference's -> shear and torsion; the shear's
-transient. The same code runs on the simulator's synthetic frames and the real camera's.
+markers detected and tracked against the reference's, less the motion the indentation
+alone makes them seem to have (`parallax.py`) -> shear and torsion; the shear's transient.
+The same code runs on the simulator's synthetic frames and the real camera's.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from trrg_bt.tactile import TactileFrame, TactileQuality
 from . import markers
 from .calibration import SensorCalibration
 from .contact import ContactFeatures, contact_features, contact_from_markers
+from .parallax import ParallaxField
 from .roller_print import MARKER_PITCH_MM, encoder_columns, gel_region
 from .shear import shear_features
 from .transient import ShearTransientDetector
@@ -64,6 +66,7 @@ class TactilePipeline:
         self.calibration = calibration
         self.geometry = geometry or RollerGeometry()
         self.unwarper = Unwarper(calibration.camera, self.geometry, calibration.px_per_mm)
+        self.parallax = ParallaxField(self.unwarper)
         self.px_per_mm = calibration.px_per_mm
         self.tracker_samples = tracker_samples
         self.seed = seed
@@ -143,9 +146,11 @@ class TactilePipeline:
         track,
     ) -> TactileFrame:
         stiffness = self.calibration.stiffness
+        # the markers' motion from load alone: what indentation makes them seem to move, off
+        loaded_px = track.displacement_px - self.parallax.displacement_px(reference, depth_mm)
         shear = shear_features(
             reference,
-            track.displacement_px,
+            loaded_px,
             self.px_per_mm,
             contact.mask if contact.found else None,
             contact.centroid_px if contact.found else None,

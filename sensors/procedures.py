@@ -30,6 +30,7 @@ from trrg_bt.rotations import rotation_matrix
 from .camera_calibration import CameraCalibration, calibrate_camera
 from .contact import contact_features
 from .forces import GelStiffness, fit_through_origin
+from .parallax import ParallaxField
 from .pipeline import SHEAR_CORE_RADIUS_MM
 from .reference import ReferenceTable
 from .roller_print import encoder_columns, gel_region
@@ -47,8 +48,10 @@ SLOW_ROLL_TURNS = 1.15
 BALL_RADIUS_MM = 4.0  # the calibration ball (a published fact of the rig)
 # One press per force and place: 0.15-1.5 mm deep at the gel's ~15 N/mm, spread over the
 # patch by the scene's seeds, so the model is fitted, not extrapolated, where it is used.
-PRESS_FORCES_N = (2.0, 3.0, 4.0, 5.0, 6.5)
-PRESSES_PER_FORCE = 2
+# 0.3-1 mm deep: in shallower presses the gel's spread rounds the rim the ball's cap labels
+# (at 2 N the cap's slopes are twice the gel's), and the model learned to over-read by 1.4x
+PRESS_FORCES_N = (5.0, 6.5, 8.0, 10.0, 12.0, 15.0)
+PRESSES_PER_FORCE = 3
 SHEAR_STEPS_M = (0.0003, 0.0006, -0.0003, -0.0006)  # sideways pushes of the pressed roller
 SHEAR_PRESS_N = 4.0
 # The change in shading falls off towards the contact's rim: the half-level contour of the
@@ -295,8 +298,8 @@ def _press_circle(press: _Press, px_per_mm: float) -> tuple[tuple[float, float],
 
 def _shear_stiffness(open_scene, finger, unwarpers, references, model, px_per_mm) -> float:
     """Press the ball at SHEAR_PRESS_N, push the hand sideways along the roller in steps;
-    fit the mean marker displacement in the contact against the load cell's tangential
-    force."""
+    fit the mean marker displacement in the contact, less its parallax (as the pipeline
+    measures it), against the load cell's tangential force."""
     from . import markers  # the tracker's import is heavier; only this stage needs it
 
     backend = open_scene("calib_ball_press", 100)
@@ -310,6 +313,7 @@ def _shear_stiffness(open_scene, finger, unwarpers, references, model, px_per_mm
         tick(backend, 0.6)
         table = references[finger]
         unwarper = unwarpers[finger]
+        parallax = ParallaxField(unwarper)
         region = gel_region(unwarper.visible_mask, px_per_mm)
         start = arm.read().tcp_pose
         axis = rotation_matrix(start.rotation_rad)[:, 1]  # tool y: along the rollers
@@ -321,14 +325,16 @@ def _shear_stiffness(open_scene, finger, unwarpers, references, model, px_per_mm
             match = table.lookup(unwarped)
             background = table.background(match)
             measured = np.where(region[..., None], unwarped, background)
-            mask = model.depth(measured, background) > 0.05
+            depth_mm = model.depth(measured, background)
+            mask = depth_mm > 0.05
             reference = markers.detect(background, mask=region)
             current = markers.detect(unwarped, mask=region)
             track = markers.track(reference, current, threshold_px=0.6 * px_per_mm)
             contact = contact_features(np.where(mask, 1.0, 0.0), px_per_mm, 0.5)
+            loaded_px = track.displacement_px - parallax.displacement_px(reference, depth_mm)
             features = shear_features(
                 reference,
-                track.displacement_px,
+                loaded_px,
                 px_per_mm,
                 mask,
                 contact.centroid_px if contact.found else None,
