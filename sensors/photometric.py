@@ -11,14 +11,19 @@ Conventions:
 - Pixel positions are (col, row); slopes are d(depth_mm)/d(x_mm) along columns (`gx`) and
   along rows (`gy`), dimensionless; depth is positive into the gel.
 - Per-pixel features: the colour difference frame - background, the same difference averaged
-  over three neighbourhood sizes (so the network sees whether a pixel sits on the steep rim of
-  a contact or on a gentle slope), the background colour, and the normalised pixel position
-  (the lighting changes across the image).
+  over a small box (noise), the background colour, and the normalised pixel position (the
+  lighting changes across the image). Shading depends on the local slope alone, so the model
+  must too: with wider neighbourhoods (to 29 px) it learned the calibration ball's size and
+  read a 25 mm sphere 2-5x too deep.
 - Markers (black dots printed on the gel) carry no shading: they are found as small spots much
   darker than their surroundings, left out of the calibration samples, and filled from their
   neighbours before features are computed.
 - Depth is integrated (`poisson.integrate`) from the slopes inside the contact only (slopes
-  outside count as zero), in a window around it with zero depth on the window's border.
+  outside count as zero), in a window around it with zero depth on the window's border. The
+  contact is the colour threshold's, grown into the gentle slopes round it (hysteresis): a
+  more smoothed change above the lower `grow_threshold`, connected to it. Without that,
+  slopes around the roller (lit by the weaker red and blue bars) fall below the threshold,
+  and a pen or a card pressed flat came out a third to a half as deep as it is.
 
 Speed (the per-frame path, most frames without contact). The colour-threshold contact is
 what the whole-image computation would give, but it is worked out only where a cheap test on
@@ -40,16 +45,19 @@ import numpy as np
 
 from trrg_bt.sensors.poisson import integrate
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: grow_threshold
 FORMAT_NAME = "trrg-bt photometric model"
 
-BOX_WIDTHS_PX = (5, 11, 29)  # neighbourhood averages (two box passes each): sigma ~2, 4.5, 12 px
+BOX_WIDTHS_PX = (5,)  # neighbourhood averages (two box passes each): sigma ~2 px
 DEFAULT_MARKER_SIZE_PX = 15  # larger than a marker dot, smaller than a contact
 MARKER_CONTRAST = 0.25  # a marker pixel is this much darker (relative) than its surroundings
 MARKER_GROW_PX = 1  # blur and dot edges around a detected marker
 COLOUR_UNIT = 64.0  # colour levels per feature unit before standardisation
 MIN_CONTACT_AREA_PX = 20
 CONTACT_THRESHOLD_FLOOR = 8.0  # colour levels; never threshold below the noise of a good camera
+GROW_SMOOTHING_PX = 11  # box the signed change is averaged over to grow a contact
+GROW_REACH_PX = 24  # how far (3 mm at 8 px/mm) past the thresholded contact it may grow
+GROW_THRESHOLD_FLOOR = 3.0  # colour levels of the smoothed change
 POISSON_MARGIN_PX = 16  # integration window beyond the contact's bounding box
 # The cheap contact test (`PhotometricModel._candidate_boxes`): next to marker dots, where
 # the fill's effect is only estimated, it thresholds at this share of `contact_threshold`;
@@ -67,6 +75,7 @@ _MODEL_KEYS = (
     "image_shape",
     "mm_per_px",
     "contact_threshold",
+    "grow_threshold",
     "marker_size_px",
     "box_widths_px",
     "weight_0",
@@ -137,6 +146,7 @@ class PhotometricModel:
     image_shape: tuple[int, int]
     mm_per_px: float
     contact_threshold: float  # colour levels of |frame - background| that count as contact
+    grow_threshold: float  # colour levels of the smoothed change that extend a contact
     marker_size_px: int
     box_widths_px: tuple[int, ...]
     weights: tuple[np.ndarray, ...]  # layer matrices and biases, alternating; raw features in
@@ -207,6 +217,7 @@ class PhotometricModel:
             image_shape=np.array(self.image_shape),
             mm_per_px=np.array(self.mm_per_px),
             contact_threshold=np.array(self.contact_threshold),
+            grow_threshold=np.array(self.grow_threshold),
             marker_size_px=np.array(self.marker_size_px),
             box_widths_px=np.array(self.box_widths_px),
             **arrays,
@@ -247,6 +258,7 @@ class PhotometricModel:
                 image_shape=tuple(int(v) for v in data["image_shape"]),
                 mm_per_px=float(data["mm_per_px"]),
                 contact_threshold=float(data["contact_threshold"]),
+                grow_threshold=float(data["grow_threshold"]),
                 marker_size_px=int(data["marker_size_px"]),
                 box_widths_px=tuple(int(v) for v in data["box_widths_px"]),
                 weights=tuple(data[f"weight_{k}"] for k in range(n_weights)),
@@ -296,13 +308,15 @@ class PhotometricModel:
         margin = max(self.box_widths_px)
         if contact_mask is None:
             found = self._threshold_contact(frame, background)
-            contact = found.mask
             if found.crop is None:
-                return _Slopes(contact, None, None, None)
+                return _Slopes(found.mask, None, None, None)
+            contact, grown_window, frame_grown, background_grown = self._grown_contact(
+                found, frame, background
+            )
             rows, cols = _bounds(contact)
             window = _window(rows, cols, margin, self.image_shape)
-            inner = _inner(window, found.crop)
-            frame_window, background_window = found.frame[inner], found.background[inner]
+            inner = _inner(window, grown_window)
+            frame_window, background_window = frame_grown[inner], background_grown[inner]
         else:
             contact = np.asarray(contact_mask)
             if contact.shape != self.image_shape:
@@ -328,6 +342,32 @@ class PhotometricModel:
             self.box_widths_px,
         )
         return _Slopes(contact, window, inside, _forward(self.weights, features))
+
+    def _grown_contact(self, found: _Contact, frame, background):
+        """The thresholded contact grown by hysteresis (module docstring): the mask, and the
+        window round it with both images' markers filled there."""
+        strong = found.mask
+        rows, cols = _bounds(strong)
+        reach = _window(rows, cols, GROW_REACH_PX, self.image_shape)
+        window = _window(rows, cols, GROW_REACH_PX + max(self.box_widths_px), self.image_shape)
+        exact = _grown(window, _fill_reach_px(self.marker_size_px), self.image_shape)
+        if _holds(found.crop, exact):  # the threshold's crop, filled as the whole image is
+            inner = _inner(window, found.crop)
+            frame_f, background_f = found.frame[inner], found.background[inner]
+        else:
+            frame_f = self._filled_part(frame, window)
+            background_f = self._filled_part(background, window, cache=True)
+        size = (GROW_SMOOTHING_PX, GROW_SMOOTHING_PX)
+        change = np.abs(cv2.blur(frame_f - background_f, size)).max(axis=2)
+        within = np.zeros(change.shape, bool)
+        within[_inner(reach, window)] = True
+        seeds = strong[window]
+        weak = ((change > self.grow_threshold) & within) | seeds
+        _, labels = cv2.connectedComponents(weak.view(np.uint8))
+        kept = np.unique(labels[seeds])
+        grown = np.zeros(self.image_shape, bool)
+        grown[window] = _solid_regions(np.isin(labels, kept[kept > 0])) | seeds
+        return grown, window, frame_f, background_f
 
     def _filled_part(
         self, image: np.ndarray, window: tuple[slice, slice], cache: bool = False
@@ -483,7 +523,7 @@ def calibrate(
     mm_per_px: float,
     *,
     hidden_units: int = 24,
-    epochs: int = 20,
+    epochs: int = 300,
     max_samples: int = 100_000,
     seed: int = 0,
     marker_size_px: int = DEFAULT_MARKER_SIZE_PX,
@@ -498,7 +538,9 @@ def calibrate(
         ball_radius_mm: radius of the pressed ball.
         mm_per_px: image scale on the gel surface.
         hidden_units, epochs, max_samples, seed: network size and training (deterministic for
-            a given seed); samples are drawn evenly from all contact pixels.
+            a given seed); samples are drawn evenly from all contact pixels. A few presses
+            give only ~10^4 pixels: at 20 epochs the network still read slopes around the
+            roller at half their size.
         marker_size_px: upper bound on the diameter of a marker dot.
 
     Raises:
@@ -519,7 +561,7 @@ def calibrate(
         )
     background_markers = marker_mask(background_f, marker_size_px)
     background_f = _fill_markers(background_f, marker_size_px)
-    feature_rows, slope_rows, outside_change = [], [], []
+    feature_rows, slope_rows, outside_change, outside_smoothed = [], [], [], []
     for k, frame in enumerate(frames):
         frame_f = _as_image(frame, f"frames[{k}]")
         if frame_f.shape != background_f.shape:
@@ -547,6 +589,8 @@ def calibrate(
         slope_rows.append(np.stack([press.slope_x[usable], press.slope_y[usable]], axis=1))
         far = ~cv2.dilate(press.contact.astype(np.uint8), _disc(2 * radii[k])).astype(bool)
         outside_change.append(_box(_largest_channel(np.abs(filled - background_f)), 5)[far])
+        smoothed = cv2.blur(filled - background_f, (GROW_SMOOTHING_PX, GROW_SMOOTHING_PX))
+        outside_smoothed.append(np.abs(smoothed).max(axis=2)[far])
     features = np.concatenate(feature_rows)
     slopes = np.concatenate(slope_rows)
     rng = np.random.default_rng(seed)
@@ -559,11 +603,15 @@ def calibrate(
     # Fold the standardisation into the first layer: the model takes raw features.
     weights[0] = weights[0] / feature_scale[:, None]
     weights[1] = weights[1] - feature_mean @ weights[0]
-    noise_level = float(np.percentile(np.concatenate(outside_change), 99.5))
+    # the noise far from each press, typical over the presses: a deep press's rim or a roller
+    # pushed back shows in a few of them
+    noise_level = float(np.median([np.percentile(o, 99.5) for o in outside_change]))
+    smoothed_noise = float(np.median([np.percentile(o, 99.5) for o in outside_smoothed]))
     return PhotometricModel(
         image_shape=image_shape,
         mm_per_px=float(mm_per_px),
         contact_threshold=max(CONTACT_THRESHOLD_FLOOR, 1.5 * noise_level),
+        grow_threshold=max(GROW_THRESHOLD_FLOOR, 1.5 * smoothed_noise),
         marker_size_px=int(marker_size_px),
         box_widths_px=BOX_WIDTHS_PX,
         weights=tuple(w.astype(np.float32) for w in weights),
