@@ -6,7 +6,12 @@ when above: for a cable pulled between the rollers the shear is its tension, so 
 the cable taut without crushing it. `reactive_roller` is the paper's reactive actuation
 mode: the rollers' gearboxes cannot be back-driven, so the roller is driven at a speed
 proportional to the felt shear along its rolling direction, and its surface moves with
-whatever pulls on it.
+whatever pulls on it, as a back-drivable roller's would. It is an admittance: a steady
+pull that moves the surface at w R is held by w / admittance newtons, and the camera's
+frame rate bounds the gain (a pinched cable pulled at 5 mm/s oscillated at 2 rad/s/N).
+Back-driving does not hold a round object pinched between the rollers: the pinch's
+tangential force, once the object is off the line between them, turns the roller the
+way that lets it out.
 """
 
 from __future__ import annotations
@@ -129,7 +134,7 @@ class ReactiveRoller(TimedAction):
     class Params:
         finger: str = param("whose roller gives way", "A", choices=SINGLE_FINGER_CHOICES)
         admittance_rad_s_n: float = param(
-            "roller speed per newton of felt shear around the roller", 4.0, range=(0.0, 100.0)
+            "roller speed per newton of felt shear around the roller", 1.0, range=(0.0, 100.0)
         )
         deadband_n: float = param("shear below this moves nothing", 0.05, range=(0.0, None))
         max_speed_rad_s: float = param(
@@ -150,9 +155,9 @@ class ReactiveRoller(TimedAction):
             assert frame is not None
             around = frame.shear_n[1]
             if abs(around) > p.deadband_n:
-                # The gel is dragged the way the object pulls it: positive shear around
-                # the roller is a pull the way a positive roller speed moves the surface.
-                speed = p.admittance_rad_s_n * (around - math.copysign(p.deadband_n, around))
+                # Shear is the object's pull on the gel, and a positive roller speed
+                # moves the surface towards -v: a pull towards +v asks for negative speed.
+                speed = -p.admittance_rad_s_n * (around - math.copysign(p.deadband_n, around))
                 speed = max(-p.max_speed_rad_s, min(p.max_speed_rad_s, speed))
         self.ctx.hand.finger(p.finger).command_roller_velocity(speed)
         if p.duration_s is not None and self.timed_out(p.duration_s):

@@ -45,7 +45,8 @@ class Pose:
 
 @dataclass(frozen=True)
 class FingerState:
-    """One finger as measured: base joint, pivot and roller."""
+    """One finger as measured: base joint, pivot and roller (a positive roller angle turns
+    it about its stator's +z, moving the contacted surface towards -v)."""
 
     grip_position_m: float = MAX_GRIP_POSITION_M  # roller surface to the hand's mid-plane
     grip_force_n: float = 0.0  # normal force the base joint exerts

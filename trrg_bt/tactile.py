@@ -32,7 +32,9 @@ class TactileFrame:
 
     Surface coordinates follow the paper's roller map: `u` along the roller's axis
     (latitude), `v` around it (longitude); millimetres are arc lengths on the surface,
-    x along the roller's axis and y around it.
+    x along the roller's axis and y around it. `shear_n` is the tangential force the object
+    exerts on the gel (x along +u, y along +v); a positive roller speed moves the surface
+    towards -v, so a roller dragged against a held object feels +y.
     """
 
     finger: str

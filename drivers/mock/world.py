@@ -39,7 +39,9 @@ class FingerContact:
     """What one roller feels, the mock tactile sensor's input.
 
     The normal force is the grip force plus the table contact; shear opposes the roller
-    surface's motion, along the roller's circumference (y).
+    surface's motion, along the roller's circumference (y): a positive roller speed moves
+    the surface towards -v (`TactileFrame`), so a roller running ahead of the object feels
+    +y.
     """
 
     normal_force_n: float
@@ -274,4 +276,4 @@ class HandWorld:
         for name, f in self.fingers.items():
             slip_m_s = (rolled[FINGERS.index(name)] - mean_rolled) / dt_s
             friction_n = pen.friction * f.grip_force_n
-            f.shear_n = (0.0, -friction_n * math.tanh(slip_m_s / SLIP_SPEED_REF_M_S))
+            f.shear_n = (0.0, friction_n * math.tanh(slip_m_s / SLIP_SPEED_REF_M_S))
