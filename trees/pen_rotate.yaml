@@ -2,8 +2,9 @@
 #
 # The pen lies on two posts between the open fingers, its axis along the rollers'. The hand
 # grasps and lifts it, then both rollers turn the same way so the pen spins in place. Left
-# alone it creeps along the fingers under its weight and falls out; here the sensed contact
-# is held at the middle of both sensing patches, correcting the rolling from touch. The
+# alone the contact wanders as the pen swings about the grasp axis (on the real hand the
+# pen creeps along the fingers and falls out); here the sensed contact is held at the
+# middle of both sensing patches, correcting the rolling from touch. The
 # pen's radius, which sets the roller speed for the commanded rate, is the base joints'
 # half-width plus the gel's sensed indentation.
 version: 1
