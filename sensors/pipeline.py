@@ -146,7 +146,7 @@ class TactilePipeline:
         track,
     ) -> TactileFrame:
         stiffness = self.calibration.stiffness
-        # the markers' motion from load alone: what indentation makes them seem to move, off
+        # the markers' motion from load alone: less what the indentation makes them seem to do
         loaded_px = track.displacement_px - self.parallax.displacement_px(reference, depth_mm)
         shear = shear_features(
             reference,

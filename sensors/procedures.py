@@ -46,10 +46,9 @@ TOOL_VIEWS = 2
 SLOW_ROLL_RAD_S = 1.0  # ~1.9 deg between frames at 30 Hz
 SLOW_ROLL_TURNS = 1.15
 BALL_RADIUS_MM = 4.0  # the calibration ball (a published fact of the rig)
-# One press per force and place: 0.15-1.5 mm deep at the gel's ~15 N/mm, spread over the
-# patch by the scene's seeds, so the model is fitted, not extrapolated, where it is used.
-# 0.3-1 mm deep: in shallower presses the gel's spread rounds the rim the ball's cap labels
-# (at 2 N the cap's slopes are twice the gel's), and the model learned to over-read by 1.4x
+# Presses 0.3-1 mm deep at the gel's ~15 N/mm, each at its own place on the patch (the
+# scene's seed). In shallower ones the gel's spread rounds the rim that the ball's cap
+# labels (at 2 N the cap's slopes are twice the gel's), and the model learned to over-read.
 PRESS_FORCES_N = (5.0, 6.5, 8.0, 10.0, 12.0, 15.0)
 PRESSES_PER_FORCE = 3
 SHEAR_STEPS_M = (0.0003, 0.0006, -0.0003, -0.0006)  # sideways pushes of the pressed roller
