@@ -17,8 +17,8 @@ blackboard:
   lift_offset_m: [0.0, 0.0, 0.05]   # clear of the posts as the pen swings about the grasp axis
   spin_rad_s: [0.0, 6.0, 0.0]   # about the pen's axis, y of frame O
   spin_duration_s: 8.0
-  centre_gain_1_s: 4.0          # correcting velocity per metre the contact is off centre
-  centre_integral_gain_1_s2: 4.0
+  centre_gain_1_s: 2.0          # correcting velocity per metre the contact is off centre
+  centre_integral_gain_1_s2: 2.0  # at 4 and 4 the trims dipped the spin past 10 % (17/20)
 trees:
   pen_rotate:
     sequence:
