@@ -23,12 +23,12 @@ Per finger:
   (u) and y around it (v), N.
 - **baseline, no parallax correction**: the pipeline takes the motion the indentation alone
   makes the markers seem to have (`pipeline.parallax.displacement_px(reference, depth)`) off
-  the tracked displacements before `shear_features`. Both shears are recomputed here from
-  the frame (`marker_positions_px`, the raw `marker_displacements_px`, `depth_mm`, the
-  contact centroid) and the contact mask the pipeline left for that frame
-  (`pipeline.images.contact_mask`, taken right after the frame was made), as `_frame` does:
-  `shear_features(..., core_radius_mm=SHEAR_CORE_RADIUS_MM)` times the calibrated
-  `stiffness.shear_n`. The corrected one must equal `frame.shear_n` to 1e-9 N (a warning
+  the tracked displacements before turning them into shear. Both shears are recomputed
+  here by the pipeline's own `marker_shear`, with and without that correction, from the
+  frame (`marker_positions_px`, the raw `marker_displacements_px`, `depth_mm`, the contact
+  centroid) and the contact mask the pipeline left for that frame
+  (`pipeline.images.contact_mask`, taken right after the frame was made), times the
+  calibrated `stiffness.shear_n`. The corrected one must equal `frame.shear_n` to 1e-9 N (a warning
   is printed if not); the uncorrected one is the baseline. The along-roller error
   |seen - true| is shown with and without the correction, and their ratio
   (corrected / uncorrected: below 1, the correction helps).
@@ -77,8 +77,8 @@ from trrg_bt.drivers.sim.tactile_camera import TactileCapture
 from trrg_bt.drivers.sim.tactile_optics import TactileOptics
 from trrg_bt.hal import FINGERS
 from trrg_bt.sensors.calibration import CALIBRATION_DIR_ENV, calibration_root
-from trrg_bt.sensors.pipeline import SHEAR_CORE_RADIUS_MM, TactilePipeline
-from trrg_bt.sensors.shear import shear_features
+from trrg_bt.sensors.contact import ContactFeatures
+from trrg_bt.sensors.pipeline import TactilePipeline
 from trrg_bt.sensors.tactile_sensor import TactileSensor
 from trrg_bt.sensors.unwarp import Unwarper
 from trrg_bt.tactile import TactileFrame
@@ -184,28 +184,25 @@ def weighted_centroid_px(depth_mm: np.ndarray) -> tuple[float, float] | None:
 def recomputed_shear_n(
     pipeline: TactilePipeline, seen: Seen
 ) -> tuple[tuple[float, float], tuple[float, float]]:
-    """(corrected, uncorrected) shear, N, from the frame's markers as `_frame` makes it:
-    with and without the parallax of the indentation taken off the tracked motion."""
+    """(corrected, uncorrected) shear, N, from the frame's markers through the pipeline's
+    own `marker_shear`: with and without the parallax of the indentation taken off."""
     frame = seen.frame
     if not frame.contact:
         return (0.0, 0.0), (0.0, 0.0)
-    reference = frame.marker_positions_px
-    raw_px = frame.marker_displacements_px
-    loaded_px = raw_px - pipeline.parallax.displacement_px(reference, frame.depth_mm)
+    contact = ContactFeatures(True, seen.contact_mask, centroid_px=frame.contact_centroid_px)
     stiffness = pipeline.calibration.stiffness
 
-    def shear_n(displacement_px: np.ndarray) -> tuple[float, float]:
-        features = shear_features(
-            reference,
-            displacement_px,
-            pipeline.px_per_mm,
-            seen.contact_mask,
-            frame.contact_centroid_px,
-            core_radius_mm=SHEAR_CORE_RADIUS_MM,
+    def shear_n(parallax: bool) -> tuple[float, float]:
+        features = pipeline.marker_shear(
+            frame.marker_positions_px,
+            frame.marker_displacements_px,
+            frame.depth_mm,
+            contact,
+            parallax=parallax,
         )
         return stiffness.shear_n(features.shear_mm)
 
-    return shear_n(loaded_px), shear_n(raw_px)
+    return shear_n(True), shear_n(False)
 
 
 # --------------------------------------------------------------------------- scores
@@ -312,21 +309,30 @@ def case_label(s: Score) -> str:
     return f"{s.scene:<10} {s.force_n:>4.1f} {s.finger:>2}"
 
 
+def print_table(header: str, rows) -> None:
+    """A header, a rule as wide, and the rows."""
+    print(header)
+    print("-" * len(header))
+    for row in rows:
+        print(row)
+
+
 def print_depth_table(scores: list[Score]) -> None:
     print("Depth, contact and normal force (seen / true)")
     header = (
         f"{'scene':<10} {'N':>4} {'f':>2} {'peak mm':>13} {'ratio':>6} {'RMSE um':>8}"
         f" {'centroid mm':>12} {'area mm2':>9} {'normal N':>12} {'ratio':>6}"
     )
-    print(header)
-    print("-" * len(header))
-    for s in scores:
-        print(
+    print_table(
+        header,
+        (
             f"{case_label(s)} {s.peak_seen_mm:>6.3f}/{s.peak_true_mm:<6.3f} {s.depth_ratio:>6.2f}"
             f" {s.rmse_um:>8.0f} {s.centroid_mm:>12.2f} {s.area_mm2:>9.1f}"
             f" {s.normal_seen_n:>5.2f}/{s.normal_true_n:<6.2f}"
             f" {ratio(s.normal_seen_n, s.normal_true_n):>6.2f}"
-        )
+            for s in scores
+        ),
+    )
 
 
 def print_shear_table(scores: list[Score]) -> None:
@@ -336,16 +342,17 @@ def print_shear_table(scores: list[Score]) -> None:
         f"{'scene':<10} {'N':>4} {'f':>2} {'x seen/true':>14} {'y seen/true':>14}"
         f" {'x uncorr.':>9} {'err corr.':>9} {'err uncorr.':>11} {'ratio':>6}"
     )
-    print(header)
-    print("-" * len(header))
-    for s in scores:
-        print(
+    print_table(
+        header,
+        (
             f"{case_label(s)} {s.shear_seen_n[0]:>+6.2f}/{s.shear_true_n[0]:<+7.2f}"
             f" {s.shear_seen_n[1]:>+6.2f}/{s.shear_true_n[1]:<+7.2f}"
             f" {s.shear_uncorrected_n[0]:>+9.2f} {s.along_error_n:>9.3f}"
             f" {s.along_error_uncorrected_n:>11.3f}"
             f" {ratio(s.along_error_n, s.along_error_uncorrected_n):>6.2f}"
-        )
+            for s in scores
+        ),
+    )
 
 
 def print_shear_by_case(scores: list[Score]) -> tuple[float, float]:
@@ -353,18 +360,18 @@ def print_shear_by_case(scores: list[Score]) -> tuple[float, float]:
     overall (corrected, uncorrected) means."""
     print("\nAlong-roller shear error, N, mean over the fingers (ratio: corrected / uncorrected)")
     header = f"{'scene':<10} {'N':>4} {'corrected':>10} {'uncorrected':>12} {'ratio':>6}"
-    print(header)
-    print("-" * len(header))
     cases: dict[tuple[str, float], list[Score]] = {}
     for s in scores:
         cases.setdefault((s.scene, s.force_n), []).append(s)
+    rows = []
     for (scene, force_n), group in cases.items():
         corrected = statistics.fmean(s.along_error_n for s in group)
         uncorrected = statistics.fmean(s.along_error_uncorrected_n for s in group)
-        print(
+        rows.append(
             f"{scene:<10} {force_n:>4.1f} {corrected:>10.3f} {uncorrected:>12.3f}"
             f" {ratio(corrected, uncorrected):>6.2f}"
         )
+    print_table(header, rows)
     corrected = statistics.fmean(s.along_error_n for s in scores)
     uncorrected = statistics.fmean(s.along_error_uncorrected_n for s in scores)
     print(

@@ -25,7 +25,7 @@ from .calibration import SensorCalibration
 from .contact import ContactFeatures, contact_features, contact_from_markers
 from .parallax import ParallaxField
 from .roller_print import MARKER_PITCH_MM, encoder_columns, gel_region
-from .shear import shear_features
+from .shear import ShearFeatures, shear_features
 from .transient import ShearTransientDetector
 from .unwarp import Unwarper
 
@@ -146,16 +146,7 @@ class TactilePipeline:
         track,
     ) -> TactileFrame:
         stiffness = self.calibration.stiffness
-        # the markers' motion from load alone: less what the indentation makes them seem to do
-        loaded_px = track.displacement_px - self.parallax.displacement_px(reference, depth_mm)
-        shear = shear_features(
-            reference,
-            loaded_px,
-            self.px_per_mm,
-            contact.mask if contact.found else None,
-            contact.centroid_px if contact.found else None,
-            core_radius_mm=SHEAR_CORE_RADIUS_MM,
-        )
+        shear = self.marker_shear(reference, track.displacement_px, depth_mm, contact)
         shear_n = stiffness.shear_n(shear.shear_mm) if contact.found else (0.0, 0.0)
         if contact.found:
             transient = self.detector.update(capture_time_s, shear_n)
@@ -190,6 +181,30 @@ class TactilePipeline:
             shear_n=shear_n,
             torsion_n_m=stiffness.torsion_n_m(shear.moment_mm2) if contact.found else 0.0,
             shear_transient_n_s=transient,
+        )
+
+    def marker_shear(
+        self,
+        reference_px: np.ndarray,
+        displacement_px: np.ndarray,
+        depth_mm: np.ndarray,
+        contact: ContactFeatures,
+        parallax: bool = True,
+    ) -> ShearFeatures:
+        """Shear features of the tracked marker motion over `contact`, less the motion the
+        indentation alone makes the markers seem to have (`parallax=False`: left in, to
+        compare)."""
+        if parallax:
+            displacement_px = displacement_px - self.parallax.displacement_px(
+                reference_px, depth_mm
+            )
+        return shear_features(
+            reference_px,
+            displacement_px,
+            self.px_per_mm,
+            contact.mask if contact.found else None,
+            contact.centroid_px if contact.found else None,
+            core_radius_mm=SHEAR_CORE_RADIUS_MM,
         )
 
     def _depth_contact(self, depth_mm: np.ndarray, window) -> ContactFeatures:
