@@ -70,7 +70,9 @@ class WatchShearTransient(TimedAction):
     type_name = "watch_shear_transient"
     # The event: shear_transient_n_s >= threshold_n_s; or, with rise_ratio, |shear_n|
     # stepping up to rise_ratio x its median over the window_s before (a relative step,
-    # whatever the shear's level while things slide).
+    # whatever the shear's level while things slide) and staying there for hold_s: as a
+    # stack tips and settles when cards slide out from under it, the shear spikes for a
+    # frame or two.
 
     @dataclass(frozen=True)
     class Params:
@@ -94,6 +96,12 @@ class WatchShearTransient(TimedAction):
         rise_s: float = param(
             "with rise_ratio: how long the step itself may take", 0.07, range=(0.0, None)
         )
+        hold_s: float = param(
+            "with rise_ratio: how long the step must stay at rise_ratio x the level before"
+            " it counts (0: its first frame)",
+            0.0,
+            range=(0.0, None),
+        )
         settle_s: float = param(
             "ignore frames captured this long after the start: the shear's own rise as a"
             " motion started with this node gets going",
@@ -114,6 +122,7 @@ class WatchShearTransient(TimedAction):
         self.peak = 0.0
         self._last_sequence = -1
         self._history: deque[tuple[float, float]] = deque()  # (capture time, |shear| N)
+        self._step: tuple[float, float] | None = None  # (capture time, level) of a step held
 
     def update(self) -> Status:
         p = self.params
@@ -123,13 +132,16 @@ class WatchShearTransient(TimedAction):
         new = frame is not None and frame.sequence != self._last_sequence
         if new and frame.contact and frame.capture_time_s > settled_s:
             self._last_sequence = frame.sequence
-            value = self._step_ratio(frame) if p.rise_ratio else frame.shear_transient_n_s
+            if p.rise_ratio:
+                value, event_s = self._step_ratio(frame)
+            else:
+                value = frame.shear_transient_n_s
+                event_s = frame.capture_time_s if value >= p.threshold_n_s else None
             self.peak = max(self.peak, value)
-            if value >= (p.rise_ratio or p.threshold_n_s):
-                self.write("transient_time_s", frame.capture_time_s)
+            if event_s is not None:
+                self.write("transient_time_s", event_s)
                 self.feedback_message = (
-                    f"shear {self._amount(value)} on finger {p.finger}"
-                    f" at {frame.capture_time_s:.3f} s"
+                    f"shear {self._amount(value)} on finger {p.finger} at {event_s:.3f} s"
                 )
                 return Status.SUCCESS
         if self.timed_out(p.timeout_s):
@@ -155,14 +167,27 @@ class WatchShearTransient(TimedAction):
             return f"{'step ' if name else ''}{value:.2f}x"
         return f"{'transient ' if name else ''}{value:.1f} N/s"
 
-    def _step_ratio(self, frame: TactileFrame) -> float:
-        """|shear| over its median in the window that ends rise_s before this frame."""
+    def _step_ratio(self, frame: TactileFrame) -> tuple[float, float | None]:
+        """(|shear| over the level, capture time of the step's first frame once it has held
+        for hold_s, else None). The level is the median of the window that ends rise_s
+        before the frame; while a step holds, the level it started from."""
         p = self.params
         now_s, magnitude = frame.capture_time_s, math.hypot(*frame.shear_n)
         self._history.append((now_s, magnitude))
         while self._history and self._history[0][0] < now_s - p.rise_s - p.window_s:
             self._history.popleft()
-        level = [m for t, m in self._history if t <= now_s - p.rise_s]
-        if len(level) < MIN_LEVEL_FRAMES:
-            return 0.0
-        return magnitude / max(statistics.median(level), MIN_LEVEL_N)
+        if self._step is not None:
+            level = self._step[1]
+        else:
+            window = [m for t, m in self._history if t <= now_s - p.rise_s]
+            if len(window) < MIN_LEVEL_FRAMES:
+                return 0.0, None
+            level = max(statistics.median(window), MIN_LEVEL_N)
+        ratio = magnitude / level
+        if ratio < p.rise_ratio:
+            self._step = None
+            return ratio, None
+        if self._step is None:
+            self._step = (now_s, level)
+        started_s = self._step[0]
+        return ratio, started_s if now_s - started_s >= p.hold_s else None

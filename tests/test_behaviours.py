@@ -585,6 +585,26 @@ def test_watch_shear_transient_rise_ratio_measures_a_step_against_the_level_befo
     assert result.message.startswith("no shear step >= 3x on finger A within 1.5 s (peak 2.5")
 
 
+def _spike_then_step(t: float) -> tuple[float, float]:
+    """Shear at 1 N with a 2.5 N spike of two frames at 0.8 s (cards shifting under the
+    roller), then a step to 2.5 N at 1.6 s that stays."""
+    return (0.0, 2.5 if 0.8 <= t < 0.85 or t >= 1.6 else 1.0)
+
+
+@pytest.mark.parametrize(("hold_s", "event_s"), [(0.0, (0.8, 0.85)), (0.1, (1.6, 1.65))])
+def test_watch_shear_transient_hold_s_lets_only_a_lasting_step_count(mock_backend, hold_s, event_s):
+    """Without hold_s a two-frame spike is the event; with it only the step that stays at
+    rise_ratio x its level for hold_s is, stamped at the step's first frame."""
+    script = TactileScript(normal_force_n=lambda t: 5.0, shear_n=_spike_then_step)
+    backend = mock_backend("empty", tactile=QUIET_TACTILE, scripts={"A": script})
+    params = {"rise_ratio": 1.9, "window_s": 0.3, "rise_s": 0.15, "hold_s": hold_s}
+    watch = WatchShearTransient("watch", params={**params, "settle_s": 0.3, "timeout_s": 2.5})
+    result, blackboard = run_behaviour(watch, backend)
+    assert result.outcome == "success", result.message
+    low, high = event_s
+    assert low <= blackboard["/transient_time_s"] < high
+
+
 def test_watch_shear_transient_tells_one_card_from_a_stack(mock_backend, trrg_plugins):
     """The paper's card picking: pinch the deck's edge, peel with A until one card is left."""
     backend = mock_backend("card_deck", seed=3)

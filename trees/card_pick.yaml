@@ -18,7 +18,9 @@ blackboard:
   peel_speed_rad_s: -1.5                 # roller A's surface moves into the deck
   settle_s: 0.3                          # the shear's rise as the rolling starts is no event
   step_ratio: 1.9                        # shear step (x its level while cards slide) that says one card is left
-  withdraw_offset_m: [-0.06, 0.0, 0.0]
+  step_hold_s: 0.1                       # ... and lasts this long (a stack tipping as cards leave it spikes for a frame or two)
+  peel_timeout_s: 8.0
+  withdraw_offset_m: [-0.06, 0.0, 0.006]
   lift_offset_m: [0.0, 0.0, 0.03]
 trees:
   card_pick:
@@ -26,7 +28,7 @@ trees:
       children:
         - move_linear: {name: reach_deck_edge, offset_m: "{reach_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
         - grasp: {force_n: "{pinch_force_n}", timeout_s: 2.0}
-        - subtree: {id: peel_until_one_card, ports: {speed_rad_s: "{peel_speed_rad_s}", settle_s: "{settle_s}", rise_ratio: "{step_ratio}"}}
+        - subtree: {id: peel_until_one_card, ports: {speed_rad_s: "{peel_speed_rad_s}", settle_s: "{settle_s}", rise_ratio: "{step_ratio}", hold_s: "{step_hold_s}", timeout_s: "{peel_timeout_s}"}}
         - stop_rollers: {}
         - move_linear: {name: withdraw, offset_m: "{withdraw_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
         - move_linear: {name: lift, offset_m: "{lift_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
@@ -36,4 +38,4 @@ trees:
       policy: success_on_one
       children:
         - roll: {finger: A, speed_rad_s: "{speed_rad_s}"}
-        - watch_shear_transient: {finger: A, rise_ratio: "{rise_ratio}", window_s: 0.3, settle_s: "{settle_s}", timeout_s: 8.0}
+        - watch_shear_transient: {finger: A, rise_ratio: "{rise_ratio}", hold_s: "{hold_s}", window_s: 0.3, rise_s: 0.15, settle_s: "{settle_s}", timeout_s: "{timeout_s}"}
