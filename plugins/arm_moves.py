@@ -1,4 +1,5 @@
-"""Arm motions: straight TCP moves and wrist turns, finished when the arm has stopped there.
+"""Arm motions: straight TCP moves and wrist turns, finished when the arm has stopped there,
+and keeping one roller in place while the grip closes or opens.
 
 The HAL starts a motion and returns; these nodes watch `/arm/state` until the arm stands
 still at the target, and stop the arm if they are interrupted or give up.
@@ -13,6 +14,7 @@ import numpy as np
 from py_trees.common import Status
 
 from trrg_bt.hal import (
+    FINGERS,
     MAX_TCP_ACCEL_M_S2,
     MAX_TCP_ROTATION_SPEED_RAD_S,
     MAX_TCP_SPEED_M_S,
@@ -21,7 +23,15 @@ from trrg_bt.hal import (
 from trrg_bt.params import ParamValueError, param
 from trrg_bt.rotations import rotation_matrix
 
-from .base import ARM_STATE, TimedAction, arm_state, run_ends
+from .base import (
+    ARM_STATE,
+    HAND_STATE,
+    SINGLE_FINGER_CHOICES,
+    TimedAction,
+    arm_state,
+    hand_state,
+    run_ends,
+)
 
 MAX_OFFSET_M = 1.0  # about the UR5e's reach
 
@@ -182,3 +192,60 @@ def _pose_text(pose: Pose) -> str:
     x, y, z = (f"{v:.3f}" for v in pose.position_m)
     rx, ry, rz = (f"{v:.3f}" for v in pose.rotation_rad)
     return f"({x}, {y}, {z}) m, ({rx}, {ry}, {rz}) rad"
+
+
+class KeepRollerInPlace(TimedAction):
+    """Move the arm along the grasp axis so finger's roller stays where it was; RUNNING."""
+
+    # The base joints close both fingers towards the hand's mid-plane, so when what is
+    # pinched thins (cards slide out from under the top one) the pinch drifts towards it.
+    # Following the finger's grip position with the arm keeps that finger's roller, and
+    # the face of the object against it, still in the world while the other finger closes.
+    # The tool frame's x is the grasp axis, finger A on +x and B on -x.
+    type_name = "keep_roller_in_place"
+
+    @dataclass(frozen=True)
+    class Params:
+        finger: str = param("whose roller to keep in place", "B", choices=SINGLE_FINGER_CHOICES)
+        gain_1_s: float = param(
+            "arm speed per metre the roller is off its place", 30.0, range=(0.0, 200.0)
+        )
+        max_speed_m_s: float = param(
+            "fastest the arm moves to follow", 0.02, range=(0.0, MAX_TCP_SPEED_M_S)
+        )
+        accel_m_s2: float = param("TCP acceleration", 1.0, range=(0.01, MAX_TCP_ACCEL_M_S2))
+
+    inputs = (HAND_STATE, ARM_STATE)
+    place_m: np.ndarray  # the roller surface's position in the base frame at the start
+
+    def start(self) -> None:
+        self.place_m = self._roller_surface_m()
+
+    def update(self) -> Status:
+        assert self.ctx is not None
+        p = self.params
+        state = arm_state(self)
+        if state.protective_stop:
+            self.feedback_message = "the arm went into a protective stop"
+            return Status.FAILURE
+        axis = rotation_matrix(state.tcp_pose.rotation_rad)[:, 0]
+        off_m = float((self._roller_surface_m() - self.place_m) @ axis)
+        speed_m_s = float(np.clip(-p.gain_1_s * off_m, -p.max_speed_m_s, p.max_speed_m_s))
+        self.ctx.arm.speed_linear((*(speed_m_s * axis), 0.0, 0.0, 0.0), p.accel_m_s2)
+        self.feedback_message = (
+            f"finger {p.finger}'s roller {off_m * 1000:+.2f} mm off its place along the grasp"
+            f" axis, arm at {speed_m_s * 1000:+.1f} mm/s"
+        )
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        if self.ctx is not None and run_ends(self, new_status):
+            self.ctx.arm.stop()
+
+    def _roller_surface_m(self) -> np.ndarray:
+        """Where the finger's roller surface is on the grasp axis, in the base frame."""
+        tcp = arm_state(self).tcp_pose
+        grip_m = hand_state(self).fingers[self.params.finger].grip_position_m
+        side = 1.0 if self.params.finger == FINGERS[0] else -1.0
+        axis = rotation_matrix(tcp.rotation_rad)[:, 0]
+        return np.asarray(tcp.position_m) + side * grip_m * axis

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from trrg_bt.hookspecs import hookimpl
 
-from .arm_moves import MoveLinear, RotateWrist
+from .arm_moves import KeepRollerInPlace, MoveLinear, RotateWrist
 from .cable_tracing import TraceCable
 from .grip import Grasp, Release
 from .object_motion import HoldContactCentred, ScrewObject, SetObjectTwist
@@ -21,6 +21,7 @@ NODE_TYPES = (
     Pivot,
     MoveLinear,
     RotateWrist,
+    KeepRollerInPlace,
     Wait,
     ContactDetected,
     WatchShearTransient,

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import textwrap
 
+import numpy as np
 import pytest
 from py_trees.common import Status
 
@@ -69,7 +70,7 @@ def test_every_node_type_is_registered_by_the_builtin_plugin(trrg_plugins):
         "grasp", "release", "roll", "stop_rollers", "pivot", "move_linear",
         "rotate_wrist", "wait", "contact_detected", "watch_shear_transient",
         "set_object_twist", "hold_contact_centred", "screw_object", "track_shear",
-        "reactive_roller", "trace_cable",
+        "reactive_roller", "trace_cable", "keep_roller_in_place",
     }  # fmt: skip
     assert {cls.type_name for cls in NODE_TYPES} == expected
     for name in expected:
@@ -316,6 +317,40 @@ def test_move_linear_by_offset_m_stops_at_the_target(mock_backend):
     )
     assert end.rotation_rad == pytest.approx(start.rotation_rad, abs=1e-6)
     assert not blackboard["/arm/state"].moving
+
+
+@pytest.mark.parametrize("finger", ["A", "B"])
+def test_keep_roller_in_place_moves_the_arm_as_the_finger_opens(mock_backend, trrg_plugins, finger):
+    """The finger opens from 30 to 50 mm; the arm follows along the grasp axis (tool x, A
+    on +x) by those 20 mm, so the finger's roller surface stays where it was."""
+    backend = mock_backend("empty")
+    start = backend.ground_truth().tcp_pose
+    result, blackboard = run_yaml(
+        tree(
+            f"""
+            sequence:
+              children:
+                - grasp: {{width_m: 0.06, force_n: 5.0}}
+                - parallel:
+                    policy: success_on_one
+                    children:
+                      - keep_roller_in_place: {{finger: {finger}, max_speed_m_s: 0.1}}
+                      - sequence:
+                          children:
+                            - release: {{finger: {finger}, position_m: 0.05}}
+                            - wait: {{duration_s: 1.0}}
+            """
+        ),
+        backend,
+        trrg_plugins,
+    )
+    assert result.outcome == "success", result.message
+    truth = backend.ground_truth()
+    assert fingers(blackboard)[finger].grip_position_m == pytest.approx(0.05, abs=0.001)
+    axis = rotation_matrix(start.rotation_rad)[:, 0]
+    side = 1.0 if finger == "A" else -1.0
+    expected = np.asarray(start.position_m) - side * 0.02 * axis
+    assert truth.tcp_pose.position_m == pytest.approx(tuple(expected), abs=0.001)
 
 
 def test_move_linear_to_an_absolute_pose(mock_backend):

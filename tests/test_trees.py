@@ -84,7 +84,7 @@ def test_card_pick_ends_holding_exactly_one_card(seed):
     "sets",
     [
         {"peel_speed_rad_s": 1.5},  # the wrong way: A drags the bottom cards out
-        {"settle_s": 0.0, "step_ratio": 1.05},  # the rolling's onset taken for the event
+        {"settle_s": 0.0, "step_ratio": 1.05, "step_hold_s": 0.0},  # the onset taken for the event
         {"reach_offset_m": [0.025, 0.0, 0.0]},  # closes in front of the edge
     ],
     ids=["wrong_way", "onset_as_event", "short_reach"],

@@ -2,11 +2,13 @@
 #
 # The hand lies on its side in front of the deck: roller A below the cards' overhanging
 # edge, roller B above. It reaches in and pinches the edge, then roller A pushes the cards
-# under the top one back into the deck while B holds still. The cards slip at their
-# weakest interface, a few at a time, and the shear on A stays at the card-on-card
-# friction; once only the top card is left between the rollers, A pushes on a card that
-# B grips, and the shear steps up to a few times its level while cards slid. That
-# transient is the signal to stop rolling, back out with the one card and lift it.
+# under the top one back into the deck while B holds still, and the arm follows finger B
+# so that the top card stays at its height as the cards under it leave the pinch. The
+# cards slip at their weakest interface, a few at a time, and the shear on A stays at the
+# card-on-card friction; once only the top card is left between the rollers, A pushes on
+# a card that B grips, and the shear steps up to about twice its level while cards slid.
+# That step, once it has lasted, is the signal to stop rolling, back out with the one card
+# (its edge rising as it leaves) and lift it.
 version: 1
 main: card_pick
 scene: card_deck
@@ -16,7 +18,7 @@ blackboard:
   reach_offset_m: [0.037, 0.0, 0.0]     # until the cards' edge is between the rollers
   pinch_force_n: 4.0
   peel_speed_rad_s: -1.5                 # roller A's surface moves into the deck
-  settle_s: 0.3                          # the shear's rise as the rolling starts is no event
+  settle_s: 0.1                          # the shear's rise as the rolling starts is no event
   step_ratio: 1.9                        # shear step (x its level while cards slide) that says one card is left
   step_hold_s: 0.1                       # ... and lasts this long (a stack tipping as cards leave it spikes for a frame or two)
   peel_timeout_s: 8.0
@@ -38,4 +40,5 @@ trees:
       policy: success_on_one
       children:
         - roll: {finger: A, speed_rad_s: "{speed_rad_s}"}
+        - keep_roller_in_place: {finger: B}   # the top card stays at its height as the cards under it leave
         - watch_shear_transient: {finger: A, rise_ratio: "{rise_ratio}", hold_s: "{hold_s}", window_s: 0.3, rise_s: 0.15, settle_s: "{settle_s}", timeout_s: "{timeout_s}"}
