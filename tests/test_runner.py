@@ -158,6 +158,9 @@ def test_driver_faults_end_in_a_safe_stop(mock_backend, fault, words):
 
 
 def _start_forever_run(tmp_path: Path) -> subprocess.Popen:
+    """trrg-run as a terminal starts it. A shell that runs the tests as a background job
+    leaves SIGINT ignored in its children, and Python then never installs its Ctrl-C
+    handler; the run is given the default disposition back."""
     tree = tmp_path / "forever.yaml"
     tree.write_text(SPIN_FOREVER.replace("\n    ", "\n"))
     return subprocess.Popen(
@@ -165,6 +168,7 @@ def _start_forever_run(tmp_path: Path) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
 
