@@ -219,7 +219,8 @@ class KeepRollerInPlace(TimedAction):
     place_m: np.ndarray  # the roller surface's position in the base frame at the start
 
     def start(self) -> None:
-        self.place_m = self._roller_surface_m()
+        tcp = arm_state(self).tcp_pose
+        self.place_m = self._roller_surface_m(tcp, _grasp_axis(tcp))
 
     def update(self) -> Status:
         assert self.ctx is not None
@@ -228,8 +229,8 @@ class KeepRollerInPlace(TimedAction):
         if state.protective_stop:
             self.feedback_message = "the arm went into a protective stop"
             return Status.FAILURE
-        axis = rotation_matrix(state.tcp_pose.rotation_rad)[:, 0]
-        off_m = float((self._roller_surface_m() - self.place_m) @ axis)
+        axis = _grasp_axis(state.tcp_pose)
+        off_m = float((self._roller_surface_m(state.tcp_pose, axis) - self.place_m) @ axis)
         speed_m_s = float(np.clip(-p.gain_1_s * off_m, -p.max_speed_m_s, p.max_speed_m_s))
         self.ctx.arm.speed_linear((*(speed_m_s * axis), 0.0, 0.0, 0.0), p.accel_m_s2)
         self.feedback_message = (
@@ -242,10 +243,13 @@ class KeepRollerInPlace(TimedAction):
         if self.ctx is not None and run_ends(self, new_status):
             self.ctx.arm.stop()
 
-    def _roller_surface_m(self) -> np.ndarray:
+    def _roller_surface_m(self, tcp: Pose, axis: np.ndarray) -> np.ndarray:
         """Where the finger's roller surface is on the grasp axis, in the base frame."""
-        tcp = arm_state(self).tcp_pose
         grip_m = hand_state(self).fingers[self.params.finger].grip_position_m
         side = 1.0 if self.params.finger == FINGERS[0] else -1.0
-        axis = rotation_matrix(tcp.rotation_rad)[:, 0]
         return np.asarray(tcp.position_m) + side * grip_m * axis
+
+
+def _grasp_axis(tcp: Pose) -> np.ndarray:
+    """The grasp axis (tool x, towards finger A) in the base frame."""
+    return rotation_matrix(tcp.rotation_rad)[:, 0]
