@@ -7,11 +7,13 @@ a parallel pen and a centred sphere touch it).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
+from trrg_bt.drivers.sim.config import HandParams
 from trrg_bt.drivers.sim.harness import grasp, grasp_and_lift, make_sim, move_by, tick
 from trrg_bt.drivers.sim.scenes import DECK_APPROACH_M
 from trrg_bt.hal import FINGERS, PIVOT_LIMIT_RAD, FingerCommand, HandCommand
@@ -321,3 +323,21 @@ def test_same_seed_same_trajectory_different_seed_different_trajectory():
     first, again, other = _trajectory(3), _trajectory(3), _trajectory(4)
     assert np.array_equal(first, again)
     assert first.shape == other.shape and not np.allclose(first, other)
+
+
+def test_a_pivot_sits_its_zero_error_away_from_where_its_encoder_says():
+    """Commands and readings are in the encoder's frame; the roller truly turns further."""
+    zero_error_rad = (math.radians(2.0), math.radians(-1.0))
+    hand_params = dataclasses.replace(HandParams(), pivot_zero_error_rad=zero_error_rad)
+    backend = make_sim("empty", 0, hand=hand_params)
+    hand = backend.devices.hand
+    hand.read()
+    for finger in FINGERS:
+        hand.finger(finger).command_pivot(0.2)
+    tick(backend, 1.0)
+    read, true = hand.read().fingers, backend.ground_truth().fingers
+    for finger, error_rad in zip(FINGERS, zero_error_rad, strict=True):
+        assert read[finger].pivot_rad == pytest.approx(0.2, abs=0.003)
+        assert true[finger].pivot_rad == pytest.approx(0.2 + error_rad, abs=0.003)
+    with pytest.raises(ValueError, match="pivot_zero_error_rad"):
+        HandParams(pivot_zero_error_rad=(math.radians(12.0), 0.0))

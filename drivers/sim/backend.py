@@ -231,7 +231,7 @@ class SimBackend(Backend):
                 grip_force_limit_n=self.drives.force_limit_n(name),
                 gel_compression_m=float(data.qpos[ids.gel_normal_qpos]),
                 gel_along_m=float(data.qpos[ids.gel_along_qpos]),
-                pivot_rad=state.pivot_rad,
+                pivot_rad=float(data.qpos[ids.pivot_qpos]),
                 motor_angle_rad=state.roller_angle_rad,
                 roller_angle_rad=float(data.qpos[ids.motor_qpos] + data.qpos[ids.backlash_qpos]),
                 roller_velocity_rad_s=float(data.qvel[ids.motor_dof] + data.qvel[ids.backlash_dof]),
@@ -269,10 +269,11 @@ class SimBackend(Backend):
             FINGERS, self.config.grip_start_m, self.config.pivot_start_rad, strict=True
         ):
             ids = self.scene.fingers[name]
+            true_pivot_rad = pivot_rad + self.drives.pivot_zero_error_rad(name)
             data.qpos[ids.grip_qpos] = grip_m
-            data.qpos[ids.pivot_qpos] = pivot_rad
+            data.qpos[ids.pivot_qpos] = true_pivot_rad
             data.ctrl[ids.grip_actuator] = grip_m
-            data.ctrl[ids.pivot_actuator] = pivot_rad
+            data.ctrl[ids.pivot_actuator] = true_pivot_rad
         qpos_arm, qvel_arm = self._arm_slices
         self.arm.pin(data.qpos[qpos_arm], data.qvel[qvel_arm])
         mujoco.mj_forward(model, data)

@@ -59,6 +59,9 @@ class HandParams:
     pivot_torque_limit_n_m: float = 0.5
     pivot_speed_rad_s: float = 3.0  # setpoint rate
     pivot_armature_kg_m2: float = 1.0e-4
+    # where each pivot (A, B) truly sits minus where its encoder says: the homing error of
+    # the five-bar. Commands and readings are in the encoder's frame, as on the hand.
+    pivot_zero_error_rad: tuple[float, float] = (0.0, 0.0)
     # roller: micro DC motor, spur gears, ratio 331, non-backdrivable
     roller_gear_ratio: float = ROLLER_GEAR_RATIO
     roller_max_speed_rad_s: float = 10.0
@@ -88,6 +91,13 @@ class HandParams:
                 raise ValueError(f"hand {name} must be > 0, got {getattr(self, name)}")
         if not 0 <= self.backlash_rad < math.radians(10):
             raise ValueError(f"hand backlash_rad must be in [0, 10 deg), got {self.backlash_rad}")
+        if len(self.pivot_zero_error_rad) != 2 or any(
+            not abs(e) < math.radians(10) for e in self.pivot_zero_error_rad
+        ):
+            raise ValueError(
+                "hand pivot_zero_error_rad must be two angles (A, B) within +-10 deg,"
+                f" got {self.pivot_zero_error_rad}"
+            )
 
     @property
     def roller_radius_m(self) -> float:

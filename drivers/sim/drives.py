@@ -90,7 +90,9 @@ class HandDrives:
         """Write one step's actuator inputs (ctrl, grip force range) into the model/data."""
         hand = self._hand
         steady = True
-        for name, drive in self.fingers.items():
+        for name, drive, zero_error_rad in zip(
+            FINGERS, self.fingers.values(), hand.pivot_zero_error_rad, strict=True
+        ):
             ids, cmd = self._ids[name], self.command.fingers[name]
             # base joint: profile-limited setpoint, velocity feed-forward, current limit
             grip_before, limit_before = drive.grip_setpoint_m, drive.force_limit_n
@@ -128,7 +130,9 @@ class HandDrives:
             )
             pivot_ff = hand.pivot_kv_n_m_s_rad / hand.pivot_kp_n_m_rad
             data.ctrl[ids.pivot_actuator] = (
-                drive.pivot_setpoint_rad + pivot_ff * (drive.pivot_setpoint_rad - before) / dt_s
+                drive.pivot_setpoint_rad
+                + zero_error_rad
+                + pivot_ff * (drive.pivot_setpoint_rad - before) / dt_s
             )
             # roller: motor speed command to the integrated-velocity servo
             max_speed = hand.roller_max_speed_rad_s
@@ -149,6 +153,10 @@ class HandDrives:
                 and roller_speed_before == speed
             )
         self._steady = steady
+
+    def pivot_zero_error_rad(self, finger: str) -> float:
+        """How far `finger`'s pivot truly sits from where its encoder says."""
+        return self._hand.pivot_zero_error_rad[FINGERS.index(finger)]
 
     def force_limit_n(self, finger: str) -> float:
         """The current limit the base actuator has now (after the ramp)."""

@@ -43,7 +43,7 @@ class SimHand(Hand):
         return FingerState(
             grip_position_m=float(data.qpos[ids.grip_qpos]),
             grip_force_n=-float(data.actuator_force[ids.grip_actuator]),  # closing is -x
-            pivot_rad=float(data.qpos[ids.pivot_qpos]),
+            pivot_rad=float(data.qpos[ids.pivot_qpos]) - self._drives.pivot_zero_error_rad(name),
             roller_angle_rad=float(data.qpos[ids.motor_qpos]),
             roller_velocity_rad_s=float(data.qvel[ids.motor_dof]),
         )

@@ -29,7 +29,7 @@ class FingerTruth:
     grip_force_limit_n: float  # the current limit in force now, after the ramp
     gel_compression_m: float  # roller head pushed back along the grasp normal
     gel_along_m: float  # roller head pushed along the finger
-    pivot_rad: float
+    pivot_rad: float  # true: the encoder's reading + the pivot's zero error
     motor_angle_rad: float  # gearbox output (what the HAL reports as the roller angle)
     roller_angle_rad: float  # true: motor angle + backlash deflection
     roller_velocity_rad_s: float  # true

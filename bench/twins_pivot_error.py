@@ -1,0 +1,92 @@
+"""A task tree and its open-loop twin on a hand whose pivots are not where their encoders say.
+
+The simulated hand is ideal unless told otherwise: each pivot sits exactly at its encoder's
+reading. A real one has a homing error (`HandParams.pivot_zero_error_rad`). With both
+pivots off by the same angle the rollers are crossed by it, and rolling screws whatever
+they hold along their axes (`tests/test_sim_physics.py`, the crossed-roller screw): a
+spun disc walks towards the rollers' ends. Touch sees the contact leave the patch's middle
+and steers it back; the twin, blind, does not.
+
+For each tree of the pair this runs the same seeds twice, in this process: on the ideal
+hand (the baseline) and with both pivots `--error-deg` off, each run judged from ground
+truth by the tree's scorer. It prints the success counts and the erred hand's rate over
+the ideal one's. Reports; exits 0 whatever the numbers (1 on an error).
+
+    .venv/bin/python bench/twins_pivot_error.py [--pair planar|pen] [--seeds 10] [--error-deg 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+from pathlib import Path
+
+from trrg_bt.drivers.sim.scenes import SCENES
+from trrg_bt.hookspecs import hookimpl
+from trrg_bt.plugin_manager import load_plugins
+from trrg_bt.scene import Scene
+from trrg_bt.trials import run_trials
+
+ROOT = Path(__file__).resolve().parent.parent
+PAIRS = {
+    "planar": ("trees/planar_reorient.yaml", "trees/planar_reorient_open_loop.yaml"),
+    "pen": ("trees/pen_rotate.yaml", "trees/pen_rotate_open_loop.yaml"),
+}
+SCENE_OF_PAIR = {"planar": "planar_ellipse", "pen": "pen"}
+
+
+class PivotsOff:
+    """A plugin adding `<scene>_pivots_off`: the scene on a hand with both pivots erred."""
+
+    def __init__(self, scene: str, error_rad: float):
+        self.name = f"{scene}_pivots_off"
+        self._base = next(s for s in SCENES if s.name == scene)
+        self._error_rad = error_rad
+
+    @hookimpl
+    def trrg_register_scenes(self, scenes):
+        build = self._base.builders["sim"]
+
+        def erred(rng):
+            config = build(rng)
+            hand = dataclasses.replace(
+                config.hand, pivot_zero_error_rad=(self._error_rad, self._error_rad)
+            )
+            return dataclasses.replace(config, hand=hand)
+
+        doc = f"{self._base.doc} (both pivots {math.degrees(self._error_rad):g} deg off)"
+        scenes.add(self.name, Scene(self.name, doc, {"sim": erred}))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--pair", choices=sorted(PAIRS), default="planar")
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--error-deg", type=float, default=3.0)
+    args = parser.parse_args(argv)
+    scene = SCENE_OF_PAIR[args.pair]
+    variant = PivotsOff(scene, math.radians(args.error_deg))
+    plugins = load_plugins(extra=[variant])
+    seeds = range(args.seeds)
+    print(f"{args.pair}: seeds 0-{args.seeds - 1}, both pivots {args.error_deg:g} deg off")
+    print(f"{'tree':42s} {'ideal hand':>11s} {'pivots off':>11s} {'ratio':>6s}")
+    try:
+        for tree in PAIRS[args.pair]:
+            counts = []
+            for on_scene in (scene, variant.name):
+                report = run_trials(ROOT / tree, seeds, plugins=plugins, scene=on_scene)
+                counts.append(report.summary().successes)
+            ideal, erred = counts
+            ratio = f"{erred / ideal:.2f}" if ideal else "-"
+            n = args.seeds
+            print(f"{tree:42s} {ideal:>5d}/{n:<5d} {erred:>5d}/{n:<5d} {ratio:>6s}")
+    except Exception as error:  # a bench reports; a broken run is exit 1
+        print(f"error: {type(error).__name__}: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
