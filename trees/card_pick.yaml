@@ -7,8 +7,12 @@
 # cards slip at their weakest interface, a few at a time, and the shear on A stays at the
 # card-on-card friction; once only the top card is left between the rollers, A pushes on
 # a card that B grips, and the shear steps up to about twice its level while cards slid.
-# That step, once it has lasted, is the signal to stop rolling, back out with the one card
-# (its edge rising as it leaves) and lift it.
+# That step, once it has lasted, is the signal to stop rolling. A's push is still stored in
+# both gels, each sheared about 0.9 mm along the finger, opposite ways; backing out so
+# loaded, the top card presses on the next (about 0.2 N, ten times its weight) and drags
+# it out too. So roller B first gives way to the shear it feels, which lets both gels
+# down to under 0.2 mm; then the hand backs out with the one card (its edge rising as it
+# leaves) and lifts it.
 version: 1
 main: card_pick
 scene: card_deck
@@ -22,6 +26,8 @@ blackboard:
   step_ratio: 1.8                        # shear step (x its level while cards slide) that says one card is left
   step_hold_s: 0.1                       # ... and lasts this long (a stack tipping as cards leave it spikes for a frame or two)
   peel_timeout_s: 8.0
+  unload_admittance_rad_s_n: 0.3         # roller B's give per newton of shear it feels
+  unload_s: 0.3
   withdraw_offset_m: [-0.06, 0.0, 0.006]
   lift_offset_m: [0.0, 0.0, 0.03]
 trees:
@@ -31,6 +37,8 @@ trees:
         - move_linear: {name: reach_deck_edge, offset_m: "{reach_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
         - grasp: {force_n: "{pinch_force_n}", timeout_s: 2.0}
         - subtree: {id: peel_until_one_card, ports: {speed_rad_s: "{peel_speed_rad_s}", settle_s: "{settle_s}", rise_ratio: "{step_ratio}", hold_s: "{step_hold_s}", timeout_s: "{peel_timeout_s}"}}
+        - stop_rollers: {}
+        - reactive_roller: {name: unload_gels, finger: B, admittance_rad_s_n: "{unload_admittance_rad_s_n}", duration_s: "{unload_s}"}
         - stop_rollers: {}
         - move_linear: {name: withdraw, offset_m: "{withdraw_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
         - move_linear: {name: lift, offset_m: "{lift_offset_m}", speed_m_s: 0.05, timeout_s: 3.0}
