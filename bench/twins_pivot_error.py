@@ -8,11 +8,12 @@ spun disc walks towards the rollers' ends. Touch sees the contact leave the patc
 and steers it back; the twin, blind, does not.
 
 For each tree of the pair this runs the same seeds twice, in this process: on the ideal
-hand (the baseline) and with both pivots `--error-deg` off, each run judged from ground
+hand (the baseline) and with the pivots `--error-deg` off, each run judged from ground
 truth by the tree's scorer. It prints the success counts and the erred hand's rate over
 the ideal one's. Reports; exits 0 whatever the numbers (1 on an error).
 
-    .venv/bin/python bench/twins_pivot_error.py [--pair planar|pen] [--seeds 10] [--error-deg 3]
+    .venv/bin/python bench/twins_pivot_error.py [--pair planar|pen|cable] [--seeds 10]
+        [--error-deg BOTH | --error-deg A B]
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import argparse
 import dataclasses
 import math
 import sys
+from collections import Counter
 from pathlib import Path
 
 from trrg_bt.drivers.sim.scenes import SCENES
@@ -33,14 +35,19 @@ ROOT = Path(__file__).resolve().parent.parent
 PAIRS = {
     "planar": ("trees/planar_reorient.yaml", "trees/planar_reorient_open_loop.yaml"),
     "pen": ("trees/pen_rotate.yaml", "trees/pen_rotate_open_loop.yaml"),
+    "cable": (
+        "trees/cable_trace.yaml",
+        "trees/cable_trace_shear_open_loop.yaml",
+        "trees/cable_trace_open_loop.yaml",
+    ),
 }
-SCENE_OF_PAIR = {"planar": "planar_ellipse", "pen": "pen"}
+SCENE_OF_PAIR = {"planar": "planar_ellipse", "pen": "pen", "cable": "cable"}
 
 
 class PivotsOff:
-    """A plugin adding `<scene>_pivots_off`: the scene on a hand with both pivots erred."""
+    """A plugin adding `<scene>_pivots_off`: the scene on a hand with its pivots erred."""
 
-    def __init__(self, scene: str, error_rad: float):
+    def __init__(self, scene: str, error_rad: tuple[float, float]):
         self.name = f"{scene}_pivots_off"
         self._base = next(s for s in SCENES if s.name == scene)
         self._error_rad = error_rad
@@ -51,37 +58,53 @@ class PivotsOff:
 
         def erred(rng):
             config = build(rng)
-            hand = dataclasses.replace(
-                config.hand, pivot_zero_error_rad=(self._error_rad, self._error_rad)
-            )
+            hand = dataclasses.replace(config.hand, pivot_zero_error_rad=self._error_rad)
             return dataclasses.replace(config, hand=hand)
 
-        doc = f"{self._base.doc} (both pivots {math.degrees(self._error_rad):g} deg off)"
+        doc = f"{self._base.doc} (pivots off by {_degrees(self._error_rad)})"
         scenes.add(self.name, Scene(self.name, doc, {"sim": erred}))
+
+
+def _failure_kinds(report) -> str:
+    """The scorer's failure reasons, counted by their first word ("dropped 3, slack 1")."""
+    kinds = Counter(r.detail.split(" ", 1)[0] for r in report.results if not r.success)
+    return ", ".join(f"{kind} {count}" for kind, count in sorted(kinds.items()))
+
+
+def _degrees(error_rad: tuple[float, float]) -> str:
+    return "A {:+g} deg, B {:+g} deg".format(*(math.degrees(e) for e in error_rad))
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pair", choices=sorted(PAIRS), default="planar")
     parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--error-deg", type=float, default=3.0)
+    parser.add_argument(
+        "--error-deg", type=float, nargs="+", default=[3.0], help="both pivots', or A's and B's"
+    )
     args = parser.parse_args(argv)
+    if len(args.error_deg) > 2:
+        parser.error("--error-deg takes one angle (both pivots) or two (A, B)")
+    error_rad = tuple(math.radians(v) for v in (args.error_deg * 2)[:2])
     scene = SCENE_OF_PAIR[args.pair]
-    variant = PivotsOff(scene, math.radians(args.error_deg))
+    variant = PivotsOff(scene, error_rad)
     plugins = load_plugins(extra=[variant])
     seeds = range(args.seeds)
-    print(f"{args.pair}: seeds 0-{args.seeds - 1}, both pivots {args.error_deg:g} deg off")
+    print(f"{args.pair}: seeds 0-{args.seeds - 1}, pivots off by {_degrees(error_rad)}")
     print(f"{'tree':42s} {'ideal hand':>11s} {'pivots off':>11s} {'ratio':>6s}")
     try:
         for tree in PAIRS[args.pair]:
-            counts = []
-            for on_scene in (scene, variant.name):
-                report = run_trials(ROOT / tree, seeds, plugins=plugins, scene=on_scene)
-                counts.append(report.summary().successes)
-            ideal, erred = counts
+            reports = [
+                run_trials(ROOT / tree, seeds, plugins=plugins, scene=on_scene)
+                for on_scene in (scene, variant.name)
+            ]
+            ideal, erred = (r.summary().successes for r in reports)
             ratio = f"{erred / ideal:.2f}" if ideal else "-"
             n = args.seeds
             print(f"{tree:42s} {ideal:>5d}/{n:<5d} {erred:>5d}/{n:<5d} {ratio:>6s}")
+            for label, report in zip(("ideal hand", "pivots off"), reports, strict=True):
+                if kinds := _failure_kinds(report):
+                    print(f"    {label} failed: {kinds}")
     except Exception as error:  # a bench reports; a broken run is exit 1
         print(f"error: {type(error).__name__}: {error}", file=sys.stderr)
         return 1
