@@ -1,4 +1,4 @@
-"""A task tree and its open-loop twin on a hand whose pivots are not where their encoders say.
+"""A task tree and its open-loop twins on a hand whose pivots are not where their encoders say.
 
 The simulated hand is ideal unless told otherwise: each pivot sits exactly at its encoder's
 reading. A real one has a homing error (`HandParams.pivot_zero_error_rad`). With both
@@ -7,12 +7,12 @@ they hold along their axes (`tests/test_sim_physics.py`, the crossed-roller scre
 spun disc walks towards the rollers' ends. Touch sees the contact leave the patch's middle
 and steers it back; the twin, blind, does not.
 
-For each tree of the pair this runs the same seeds twice, in this process: on the ideal
+For each of the task's trees this runs the same seeds twice, in this process: on the ideal
 hand (the baseline) and with the pivots `--error-deg` off, each run judged from ground
 truth by the tree's scorer. It prints the success counts and the erred hand's rate over
 the ideal one's. Reports; exits 0 whatever the numbers (1 on an error).
 
-    .venv/bin/python bench/twins_pivot_error.py [--pair planar|pen|cable] [--seeds 10]
+    .venv/bin/python bench/twins_pivot_error.py [--task planar|pen|cable] [--seeds 10]
         [--error-deg BOTH | --error-deg A B]
 """
 
@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import re
 import sys
 from collections import Counter
 from pathlib import Path
@@ -32,7 +33,7 @@ from trrg_bt.scene import Scene
 from trrg_bt.trials import run_trials
 
 ROOT = Path(__file__).resolve().parent.parent
-PAIRS = {
+TREES = {
     "planar": ("trees/planar_reorient.yaml", "trees/planar_reorient_open_loop.yaml"),
     "pen": ("trees/pen_rotate.yaml", "trees/pen_rotate_open_loop.yaml"),
     "cable": (
@@ -41,14 +42,14 @@ PAIRS = {
         "trees/cable_trace_open_loop.yaml",
     ),
 }
-SCENE_OF_PAIR = {"planar": "planar_ellipse", "pen": "pen", "cable": "cable"}
+SCENE_OF_TASK = {"planar": "planar_ellipse", "pen": "pen", "cable": "cable"}
 
 
 class PivotsOff:
     """A plugin adding `<scene>_pivots_off`: the scene on a hand with its pivots erred."""
 
     def __init__(self, scene: str, error_rad: tuple[float, float]):
-        self.name = f"{scene}_pivots_off"
+        self.scene_name = f"{scene}_pivots_off"
         self._base = next(s for s in SCENES if s.name == scene)
         self._error_rad = error_rad
 
@@ -62,13 +63,16 @@ class PivotsOff:
             return dataclasses.replace(config, hand=hand)
 
         doc = f"{self._base.doc} (pivots off by {_degrees(self._error_rad)})"
-        scenes.add(self.name, Scene(self.name, doc, {"sim": erred}))
+        scenes.add(self.scene_name, Scene(self.scene_name, doc, {"sim": erred}))
 
 
 def _failure_kinds(report) -> str:
-    """The scorer's failure reasons, counted by their first word ("dropped 3, slack 1")."""
-    kinds = Counter(r.detail.split(" ", 1)[0] for r in report.results if not r.success)
-    return ", ".join(f"{kind} {count}" for kind, count in sorted(kinds.items()))
+    """The scorer's failure reasons, counted by their words up to the first number or colon
+    ("dropped after... x3, only... x1", "the cable went slack... x2")."""
+    kinds = Counter(
+        re.split(r"[:\d]", r.detail, maxsplit=1)[0].strip() for r in report.results if not r.success
+    )
+    return ", ".join(f"{kind}... x{count}" for kind, count in sorted(kinds.items()))
 
 
 def _degrees(error_rad: tuple[float, float]) -> str:
@@ -77,7 +81,7 @@ def _degrees(error_rad: tuple[float, float]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--pair", choices=sorted(PAIRS), default="planar")
+    parser.add_argument("--task", choices=sorted(TREES), default="planar")
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument(
         "--error-deg", type=float, nargs="+", default=[3.0], help="both pivots', or A's and B's"
@@ -86,17 +90,17 @@ def main(argv: list[str] | None = None) -> int:
     if len(args.error_deg) > 2:
         parser.error("--error-deg takes one angle (both pivots) or two (A, B)")
     error_rad = tuple(math.radians(v) for v in (args.error_deg * 2)[:2])
-    scene = SCENE_OF_PAIR[args.pair]
+    scene = SCENE_OF_TASK[args.task]
     variant = PivotsOff(scene, error_rad)
     plugins = load_plugins(extra=[variant])
     seeds = range(args.seeds)
-    print(f"{args.pair}: seeds 0-{args.seeds - 1}, pivots off by {_degrees(error_rad)}")
+    print(f"{args.task}: seeds 0-{args.seeds - 1}, pivots off by {_degrees(error_rad)}")
     print(f"{'tree':42s} {'ideal hand':>11s} {'pivots off':>11s} {'ratio':>6s}")
     try:
-        for tree in PAIRS[args.pair]:
+        for tree in TREES[args.task]:
             reports = [
                 run_trials(ROOT / tree, seeds, plugins=plugins, scene=on_scene)
-                for on_scene in (scene, variant.name)
+                for on_scene in (scene, variant.scene_name)
             ]
             ideal, erred = (r.summary().successes for r in reports)
             ratio = f"{erred / ideal:.2f}" if ideal else "-"

@@ -326,7 +326,7 @@ def test_same_seed_same_trajectory_different_seed_different_trajectory():
 
 
 def test_a_pivot_sits_its_zero_error_away_from_where_its_encoder_says():
-    """Commands and readings are in the encoder's frame; the roller truly turns further."""
+    """Commands and readings are in the encoder's frame; the true angle is off by the error."""
     zero_error_rad = (math.radians(2.0), math.radians(-1.0))
     hand_params = dataclasses.replace(HandParams(), pivot_zero_error_rad=zero_error_rad)
     backend = make_sim("empty", 0, hand=hand_params)

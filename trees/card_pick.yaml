@@ -7,12 +7,12 @@
 # cards slip at their weakest interface, a few at a time, and the shear on A stays at the
 # card-on-card friction; once only the top card is left between the rollers, A pushes on
 # a card that B grips, and the shear steps up to about twice its level while cards slid.
-# That step, once it has lasted, is the signal to stop rolling. A's push is still stored in
-# both gels, each sheared about 0.9 mm along the finger, opposite ways; backing out so
-# loaded, the top card presses on the next (about 0.2 N, ten times its weight) and drags
-# it out too. So roller B first gives way to the shear it feels, which lets both gels
-# down to under 0.2 mm; then the hand backs out with the one card (its edge rising as it
-# leaves) and lifts it.
+# That step, once it has lasted, is the signal to stop rolling. A's push is still stored
+# in both gels, sheared along the finger opposite ways (0.9 mm each in seed 2); backing
+# out so loaded, the top card presses on the next (about 0.2 N, ten times its weight) and
+# drags it out too. So roller B first gives way to the shear it feels, which lets both
+# gels down to under 0.2 mm; then the hand backs out with the one card (its edge rising as
+# it leaves) and lifts it.
 version: 1
 main: card_pick
 scene: card_deck

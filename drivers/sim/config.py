@@ -60,7 +60,8 @@ class HandParams:
     pivot_speed_rad_s: float = 3.0  # setpoint rate
     pivot_armature_kg_m2: float = 1.0e-4
     # where each pivot (A, B) truly sits minus where its encoder says: the homing error of
-    # the five-bar. Commands and readings are in the encoder's frame, as on the hand.
+    # the five-bar. Commands and readings are in the encoder's frame, as on the hand; the
+    # +-90 deg stops are the true angle's, so the encoder reads them off by the error.
     pivot_zero_error_rad: tuple[float, float] = (0.0, 0.0)
     # roller: micro DC motor, spur gears, ratio 331, non-backdrivable
     roller_gear_ratio: float = ROLLER_GEAR_RATIO
