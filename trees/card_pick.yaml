@@ -23,7 +23,7 @@ blackboard:
   pinch_force_n: 4.0
   peel_speed_rad_s: -1.5                 # roller A's surface moves into the deck
   settle_s: 0.1                          # the shear's rise as the rolling starts is no event
-  step_ratio: 1.8                        # shear step (x its level while cards slide) that says one card is left
+  step_ratio: 1.7                        # shear step (x its level while cards slide) that says one card is left
   step_hold_s: 0.1                       # ... and lasts this long (a stack tipping as cards leave it spikes for a frame or two)
   peel_timeout_s: 8.0
   unload_admittance_rad_s_n: 0.3         # roller B's give per newton of shear it feels
