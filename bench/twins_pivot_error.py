@@ -26,7 +26,8 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from trrg_bt.drivers.sim.scenes import SCENES
+from trrg_bt.drivers.sim import scenes as sim_scenes
+from trrg_bt.drivers.sim.plugin import SCENE_DOCS
 from trrg_bt.hal.scene import Scene
 from trrg_bt.hooks.manager import load_plugins
 from trrg_bt.hooks.specs import hookimpl
@@ -50,19 +51,19 @@ class PivotsOff:
 
     def __init__(self, scene: str, error_rad: tuple[float, float]):
         self.scene_name = f"{scene}_pivots_off"
-        self._base = next(s for s in SCENES if s.name == scene)
+        self._scene = scene
         self._error_rad = error_rad
 
     @hookimpl
     def trrg_register_scenes(self, scenes):
-        build = self._base.builders["sim"]
+        build = getattr(sim_scenes, f"build_{self._scene}")
 
         def erred(rng):
             config = build(rng)
             hand = dataclasses.replace(config.hand, pivot_zero_error_rad=self._error_rad)
             return dataclasses.replace(config, hand=hand)
 
-        doc = f"{self._base.doc} (pivots off by {_degrees(self._error_rad)})"
+        doc = f"{SCENE_DOCS[self._scene]} (pivots off by {_degrees(self._error_rad)})"
         scenes.add(self.scene_name, Scene(self.scene_name, doc, {"sim": erred}))
 
 

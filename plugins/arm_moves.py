@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 from py_trees.common import Status
 
 from trrg_bt.hal.arm import Pose
@@ -21,6 +20,7 @@ from trrg_bt.hand_model.limits import (
     MAX_TCP_SPEED_M_S,
 )
 from trrg_bt.hand_model.rotations import rotation_matrix
+from trrg_bt.lazy_import import lazy_module
 from trrg_bt.plugins.base import (
     ARM_STATE,
     HAND_STATE,
@@ -31,6 +31,8 @@ from trrg_bt.plugins.base import (
     run_ends,
 )
 from trrg_bt.tree.params import ParamValueError, param
+
+np = lazy_module("numpy")
 
 MAX_OFFSET_M = 1.0  # about the UR5e's reach
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 from py_trees.common import Status
 
 from trrg_bt.hal.hand import HandState
@@ -31,6 +30,7 @@ from trrg_bt.hal.tactile_frame import TactileFrame
 from trrg_bt.hand_model.contact_kinematics import FingerContact, ObjectTwist, surface_direction
 from trrg_bt.hand_model.limits import FINGERS
 from trrg_bt.hand_model.rotations import rotation_matrix
+from trrg_bt.lazy_import import lazy_module
 from trrg_bt.plugins.base import ARM_STATE, HAND_STATE, arm_state, hand_state, run_ends
 from trrg_bt.plugins.controllers import CENTRING_LOOP, CONTACT_KINEMATICS, CentringLoop
 from trrg_bt.plugins.object_motion import (
@@ -43,6 +43,8 @@ from trrg_bt.plugins.object_motion import (
 )
 from trrg_bt.tree.node import Port
 from trrg_bt.tree.params import ParamValueError, param
+
+np = lazy_module("numpy")
 
 ANCHOR_SIDES = ("ahead", "behind")
 MIN_FEED_COSINE = math.cos(math.radians(30.0))  # each roller rolls within 30 deg of the travel

@@ -19,12 +19,13 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import ClassVar, Protocol
 
-import numpy as np
-
 from trrg_bt.errors import did_you_mean
 from trrg_bt.hand_model.contact_kinematics import FingerContact, FingerTargets, ObjectTwist
 from trrg_bt.hand_model.roller_geometry import RollerGeometry
+from trrg_bt.lazy_import import lazy_module
 from trrg_bt.tree.node import Action
+
+np = lazy_module("numpy")
 
 CONTACT_KINEMATICS = "contact_kinematics"  # a ContactKinematics
 CENTRING_LOOP = "centring_loop"  # a CentringLoopFactory

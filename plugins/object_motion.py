@@ -22,7 +22,6 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numpy as np
 from py_trees.common import Status
 
 from trrg_bt.hal.hand import HandState
@@ -36,6 +35,7 @@ from trrg_bt.hand_model.contact_kinematics import (
 )
 from trrg_bt.hand_model.limits import FINGERS, PIVOT_LIMIT_RAD
 from trrg_bt.hand_model.trajectory import WaypointPath
+from trrg_bt.lazy_import import lazy_module
 from trrg_bt.plugins.base import HAND_STATE, TimedAction, fresh_contact, hand_state, run_ends
 from trrg_bt.plugins.controllers import (
     CENTRING_LOOP,
@@ -46,6 +46,8 @@ from trrg_bt.plugins.controllers import (
 )
 from trrg_bt.tree.node import Port
 from trrg_bt.tree.params import ParamValueError, param
+
+np = lazy_module("numpy")
 
 TACTILE_PORTS = {
     finger: Port(

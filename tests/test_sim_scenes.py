@@ -15,10 +15,11 @@ from trrg_bt.drivers.sim.config import (
 )
 from trrg_bt.drivers.sim.harness import make_sim, scene_config
 from trrg_bt.drivers.sim.physics.objects import irregular_outline
+from trrg_bt.drivers.sim.plugin import SCENE_DOCS
 from trrg_bt.hal.tick_loop import tick
 from trrg_bt.hooks.manager import load_plugins
 
-SIM_SCENES = tuple(s.name for s in sim_scenes.SCENES)
+SIM_SCENES = tuple(SCENE_DOCS)
 NEW_SCENES = (
     "planar_irregular_a",
     "planar_irregular_b",

@@ -15,6 +15,7 @@ import pytest
 
 from trrg_bt.hooks.manager import load_plugins
 from trrg_bt.hooks.registries import NodeRegistry, PluginError, Registry, SceneRegistry
+from trrg_bt.lazy_import import lazy_module
 
 ROOT = Path(__file__).parents[1]
 HEAVY = ("mujoco", "cv2", "scipy", "rerun")
@@ -28,7 +29,7 @@ COMMANDS = {
 
 
 @pytest.mark.parametrize("command", COMMANDS)
-def test_commands_that_read_trees_import_no_simulator_or_perception(command):
+def test_commands_that_read_trees_import_no_simulator_perception_or_numpy(command):
     script = textwrap.dedent(
         f"""
         import contextlib, io, sys
@@ -36,7 +37,10 @@ def test_commands_that_read_trees_import_no_simulator_or_perception(command):
         with contextlib.redirect_stdout(io.StringIO()):
             code = {COMMANDS[command]}
         assert code == 0, code
-        print(sorted({{m.split(".")[0] for m in sys.modules}} & set({HEAVY!r})))
+        loaded = {{m.split(".")[0] for m in sys.modules}} & set({HEAVY!r})
+        if "numpy._core" in sys.modules:  # "numpy" alone may be the lazy stand-in
+            loaded.add("numpy")
+        print(sorted(loaded))
         """
     )
     done = subprocess.run(
@@ -44,6 +48,21 @@ def test_commands_that_read_trees_import_no_simulator_or_perception(command):
     )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]", f"{command} imported {done.stdout.strip()}"
+
+
+def test_a_lazy_module_runs_on_first_attribute_use(tmp_path, monkeypatch):
+    (tmp_path / "counted_module.py").write_text("import builtins\nbuiltins.RUNS += 1\nVALUE = 7\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr("builtins.RUNS", 0, raising=False)
+    monkeypatch.delitem(sys.modules, "counted_module", raising=False)
+    import builtins
+
+    module = lazy_module("counted_module")
+    assert builtins.RUNS == 0
+    assert module.VALUE == 7 and builtins.RUNS == 1
+    assert lazy_module("counted_module") is sys.modules["counted_module"]
+    with pytest.raises(ModuleNotFoundError, match="no_such_module_here"):
+        lazy_module("no_such_module_here")
 
 
 def test_a_lazy_entry_is_imported_on_first_use(tmp_path, monkeypatch):
@@ -81,7 +100,22 @@ def test_node_types_and_scenes_are_registered_as_themselves():
     with pytest.raises(TypeError, match="node types are registered as classes"):
         NodeRegistry().add_lazy("wait", "trrg_bt.plugins.timing:Wait")
     with pytest.raises(TypeError, match="scenes are registered as Scene objects"):
-        SceneRegistry().add_lazy("pen", "trrg_bt.drivers.sim.scenes:SCENES")
+        SceneRegistry().add_lazy("pen", "trrg_bt.drivers.sim.scenes:build_pen")
+
+
+def test_every_scene_builder_given_by_name_loads_and_builds_a_config():
+    """Scene builders named "module:function" are imported on first build: a misspelt
+    one would only show when a run asks for that scene."""
+    plugins = load_plugins(environ={})
+    named = [
+        (name, backend)
+        for name in plugins.scenes
+        for backend, builder in plugins.scenes[name].builders.items()
+        if isinstance(builder, str)
+    ]
+    assert {("card_deck", "sim"), ("card_deck", "mock"), ("pen", "sim")} <= set(named)
+    for name, backend in named:
+        assert plugins.scenes[name].build(backend, seed=0) is not None, (name, backend)
 
 
 def test_every_lazy_entry_of_the_installed_plugins_loads_and_keeps_its_doc():

@@ -6,56 +6,39 @@ Modules: `backend` (MockBackend), `hand` (HAL device), `world` (the physics), `d
 Shared with the simulator, in `trrg_bt.drivers`: `kinematic_arm` (the HAL arm) over
 `tcp_motion`, `command_log`, `rate_limit`.
 
-`config`, `scenes` and `faults` are cheap to import (plugins load them to register the
-scenes); `MockBackend`, `MockTactileSensor` and the ground truth load on first use.
+Every name below loads on first use: the plugin registers scenes by name alone, so that
+loading plugins stays cheap.
 """
 
 import importlib
 
-from trrg_bt.drivers.command_log import CommandLog, CommandRecord
-from trrg_bt.drivers.mock.config import (
-    CardDeckConfig,
-    HandLimits,
-    MockSceneConfig,
-    PenConfig,
-    ShearStep,
-    TactileConfig,
-    TactileScript,
-)
-from trrg_bt.drivers.mock.faults import FAULT_KINDS, Fault
-
-__all__ = [
-    "FAULT_KINDS",
-    "CardDeckConfig",
-    "CommandLog",
-    "CommandRecord",
-    "DeckTruth",
-    "Fault",
-    "GroundTruth",
-    "HandLimits",
-    "MockBackend",
-    "MockSceneConfig",
-    "MockTactileSensor",
-    "PenConfig",
-    "PenTruth",
-    "ShearStep",
-    "TactileConfig",
-    "TactileScript",
-]
-
-
 _ON_FIRST_USE = {
-    "MockBackend": "backend",
-    "MockTactileSensor": "tactile",
-    "DeckTruth": "truth",
-    "GroundTruth": "truth",
-    "PenTruth": "truth",
+    "CommandLog": "trrg_bt.drivers.command_log",
+    "CommandRecord": "trrg_bt.drivers.command_log",
+    **dict.fromkeys(
+        (
+            "CardDeckConfig",
+            "HandLimits",
+            "MockSceneConfig",
+            "PenConfig",
+            "ShearStep",
+            "TactileConfig",
+            "TactileScript",
+        ),
+        f"{__name__}.config",
+    ),
+    "FAULT_KINDS": f"{__name__}.faults",
+    "Fault": f"{__name__}.faults",
+    "MockBackend": f"{__name__}.backend",
+    "MockTactileSensor": f"{__name__}.tactile",
+    "DeckTruth": f"{__name__}.truth",
+    "GroundTruth": f"{__name__}.truth",
+    "PenTruth": f"{__name__}.truth",
 }
+__all__ = sorted(_ON_FIRST_USE)
 
 
 def __getattr__(name: str):
-    """The backend, its sensor and ground truth (and the world model with them) load on
-    first use, so that registering the mock's scenes stays cheap."""
     if name in _ON_FIRST_USE:
-        return getattr(importlib.import_module(f"{__name__}.{_ON_FIRST_USE[name]}"), name)
+        return getattr(importlib.import_module(_ON_FIRST_USE[name]), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -18,7 +18,6 @@ from trrg_bt.drivers.mock.config import (
     TactileConfig,
 )
 from trrg_bt.hal.arm import Pose
-from trrg_bt.hal.scene import Scene
 
 # Ranges every scene randomises (uniform unless noted).
 TCP_JITTER_M = 0.005  # start position, per axis
@@ -128,27 +127,3 @@ def _tactile(rng: np.random.Generator) -> TactileConfig:
 def _jittered(rng: np.random.Generator, position_m: tuple[float, float, float]) -> Pose:
     jitter = rng.uniform(-TCP_JITTER_M, TCP_JITTER_M, 3)
     return Pose(tuple(float(p + j) for p, j in zip(position_m, jitter, strict=True)), _DOWN)
-
-
-SCENES = (
-    Scene(
-        "empty",
-        "No object: the hand in free space above the table (TCP start jittered +-5 mm).",
-        builders={"mock": build_empty},
-    ),
-    Scene(
-        "pen",
-        "A pen between the open fingers on a stand: radius 4-6 mm, centre +-1 mm off the"
-        " mid-plane, roller friction 0.6-1.0; it rolls when both rollers grip it.",
-        builders={"mock": build_pen},
-    ),
-    Scene(
-        "card_deck",
-        "4-8 cards on a 60 mm stand, their near edge overhanging it by 36 mm (+-2 mm along,"
-        " +-5 mm across); the hand on its side, A below and B above the edge, 37 mm short"
-        " of pinching it 7 mm deep. Rolling A into the deck (negative speed) slips the"
-        " weakest interface, card friction 0.15-0.22, a group at a time (at least two"
-        " groups); with only the top card left the shear jumps to 0.60-0.68 x the pinch.",
-        builders={"mock": build_card_deck},
-    ),
-)

@@ -6,51 +6,39 @@
 tactile cameras), `scorers/` (task scorers). Shared with the mock, in `trrg_bt.drivers`:
 `kinematic_arm` over `tcp_motion`, `command_log`, `rate_limit`.
 
-`config`, `physics.objects` and `scenes` import no MuJoCo; `SimBackend` loads it on first use.
+Every name below loads on first use: the plugin registers scenes by name alone, so that
+commands that only read trees import neither the configs nor MuJoCo.
 """
 
-from trrg_bt.drivers.sim.config import (
-    CableConfig,
-    CalibBallConfig,
-    CameraTiming,
-    CardDeckConfig,
-    ContactParams,
-    CreditCardConfig,
-    CupTurntableConfig,
-    EllipseConfig,
-    HandParams,
-    IrregularConfig,
-    PenConfig,
-    PrismConfig,
-    SimSceneConfig,
-    SphereConfig,
-    TableConfig,
-)
+import importlib
 
-__all__ = [
-    "CableConfig",
-    "CalibBallConfig",
-    "CameraTiming",
-    "CardDeckConfig",
-    "ContactParams",
-    "CreditCardConfig",
-    "CupTurntableConfig",
-    "EllipseConfig",
-    "HandParams",
-    "IrregularConfig",
-    "PenConfig",
-    "PrismConfig",
-    "SimBackend",
-    "SimSceneConfig",
-    "SphereConfig",
-    "TableConfig",
-]
+_ON_FIRST_USE = {
+    **dict.fromkeys(
+        (
+            "CableConfig",
+            "CalibBallConfig",
+            "CameraTiming",
+            "CardDeckConfig",
+            "ContactParams",
+            "CreditCardConfig",
+            "CupTurntableConfig",
+            "EllipseConfig",
+            "HandParams",
+            "IrregularConfig",
+            "PenConfig",
+            "PrismConfig",
+            "SimSceneConfig",
+            "SphereConfig",
+            "TableConfig",
+        ),
+        "config",
+    ),
+    "SimBackend": "backend",
+}
+__all__ = sorted(_ON_FIRST_USE)
 
 
 def __getattr__(name: str):
-    """`SimBackend` (and MuJoCo with it) loads on first use."""
-    if name == "SimBackend":
-        from trrg_bt.drivers.sim.backend import SimBackend
-
-        return SimBackend
+    if name in _ON_FIRST_USE:
+        return getattr(importlib.import_module(f"{__name__}.{_ON_FIRST_USE[name]}"), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -12,9 +12,10 @@ from typing import Any
 
 import numpy as np
 
+from trrg_bt.drivers.sim import scenes
 from trrg_bt.drivers.sim.backend import SimBackend
 from trrg_bt.drivers.sim.config import SimSceneConfig
-from trrg_bt.drivers.sim.scenes import SCENES
+from trrg_bt.drivers.sim.plugin import SCENE_DOCS
 from trrg_bt.hal.arm import Pose
 from trrg_bt.hal.backend import BackendOptions
 from trrg_bt.hal.tick_loop import TICK_S, tick
@@ -23,10 +24,9 @@ from trrg_bt.hand_model.limits import FINGERS
 
 def scene_config(scene: str, seed: int = 0, **overrides: Any) -> SimSceneConfig:
     """The sim config of `scene` built from `seed`, with fields replaced by `overrides`."""
-    builders = {s.name: s.builders["sim"] for s in SCENES}
-    if scene not in builders:
-        raise ValueError(f"no sim scene '{scene}'; the scenes are {', '.join(builders)}")
-    config = builders[scene](np.random.default_rng(seed))
+    if scene not in SCENE_DOCS:
+        raise ValueError(f"no sim scene '{scene}'; the scenes are {', '.join(SCENE_DOCS)}")
+    config = getattr(scenes, f"build_{scene}")(np.random.default_rng(seed))
     return dataclasses.replace(config, **overrides) if overrides else config
 
 

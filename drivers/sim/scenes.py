@@ -2,7 +2,8 @@
 
 Every builder takes a seeded RNG and draws, in a fixed order, within these ranges
 (uniform unless noted); the same seed always gives the same `SimSceneConfig`. Builders
-only make configs (no MuJoCo import), so registering scenes costs nothing.
+only make configs (no MuJoCo import); `plugin.py` registers each as `build_<scene name>`
+with the scene's doc.
 """
 
 from __future__ import annotations
@@ -33,7 +34,6 @@ from trrg_bt.drivers.sim.config import (
 )
 from trrg_bt.drivers.sim.physics.objects import irregular_outline
 from trrg_bt.hal.arm import Pose
-from trrg_bt.hal.scene import Scene
 from trrg_bt.hand_model.rotations import rotation_matrix, rotation_vector
 
 # every scene
@@ -498,103 +498,3 @@ def _roller_centre_m(tcp_pose: Pose, hand: HandParams) -> tuple[float, float, fl
     """Where the roller centres' midpoint is with the tool pointing down."""
     x, y, z = tcp_pose.position_m
     return (x, y, z - hand.roller_center_z_m)
-
-
-SCENES = (
-    Scene(
-        "empty",
-        "No object: the hand in free space 0.2 m above the table (TCP start +-2 mm).",
-        builders={"sim": build_empty},
-    ),
-    Scene(
-        "pen",
-        "A pen (capsule, radius 4-6 mm, 120-150 mm, 8-20 g) on two posts between the rollers,"
-        " centre +-1 mm off the mid-plane, yaw +-2 deg; roller friction 1.0-1.4.",
-        builders={"sim": build_pen},
-    ),
-    Scene(
-        "card_deck",
-        "4-8 cards (88.9 x 63.5 x 0.3 mm, 1.6-2.0 g) on a 60 mm stand, their near edge"
-        " overhanging it by 36 mm (position +-3 mm along, +-5 mm across, yaw +-5 deg), card"
-        " friction 0.15-0.30 per card below the roller's 1.0-1.4; the hand on its side, A"
-        " below and B above the cards' edge, 37 mm short of pinching it 7 mm deep; 0.5 ms"
-        " physics steps.",
-        builders={"sim": build_card_deck},
-    ),
-    Scene(
-        "sphere",
-        "A ball (radius 20-30 mm, 30-80 g, friction 0.4-0.8) on a post between the rollers:"
-        " equal pivots cross the rollers and rolling screws it along tool y.",
-        builders={"sim": build_sphere},
-    ),
-    Scene(
-        "prism",
-        "A rectangular prism (half sizes 15-25 x 20-35 x 30-50 mm, 50-150 g) standing on the"
-        " table between the rollers, which are at its mid-height.",
-        builders={"sim": build_prism},
-    ),
-    Scene(
-        "planar_ellipse",
-        "An elliptic disc (semi-axes 25-35 mm along the grasp axis, 15-25 mm vertical, 8-12 mm"
-        " thick) on two posts between the rollers, to spin about a horizontal axis.",
-        builders={"sim": build_planar_ellipse},
-    ),
-    Scene(
-        "cable",
-        "A cable (flexcomp dim=1, radius 1.5-2.5 mm, 15-30 g/m) from an anchor 90-110 mm"
-        " away, strung across the grasp (within 3 deg of horizontal, crossing within 3 mm of"
-        " the rollers' mid-length, 60-70 mm free beyond), pinched by the rollers with their"
-        " axes vertical: the hand tilted 30 deg about the grasp axis, pivots at +60/-60 deg;"
-        " discrete integrator.",
-        builders={"sim": build_cable},
-    ),
-    Scene(
-        "planar_irregular_a",
-        "An irregular convex disc (outline through 7 random radii in 20-32 mm, smoothed and"
-        " convex-hulled; 8-12 mm thick, 10-30 g, friction 0.4-0.8) on two posts between the"
-        " rollers, to spin about a horizontal axis.",
-        builders={"sim": build_planar_irregular_a},
-    ),
-    Scene(
-        "planar_irregular_b",
-        "An irregular convex disc (outline through 9 random radii in 16-34 mm, smoothed and"
-        " convex-hulled; 8-12 mm thick, 10-30 g, friction 0.4-0.8) on two posts between the"
-        " rollers, to spin about a horizontal axis.",
-        builders={"sim": build_planar_irregular_b},
-    ),
-    Scene(
-        "credit_card",
-        "A credit card (85.6 x 54 x 0.76 mm, 4.5-5.5 g, friction 0.3-0.6) upright in a"
-        " slotted holder between the rollers (+-3 mm, yaw +-2 deg), 4 random embossed digits"
-        " (0.4 mm relief) facing roller A; opposite roller commands feed it along tool z.",
-        builders={"sim": build_credit_card},
-    ),
-    Scene(
-        "cup_turntable",
-        "A transparent cup (radius 35-42 mm, 80-100 mm tall, 40-90 g) with an embossed logo"
-        " (+-30 deg from roller A) fixed on a turntable (hinge about world z, damping"
-        " 0.001-0.004 N m s/rad); the rollers either side at the cup's mid-height.",
-        builders={"sim": build_cup_turntable},
-    ),
-    Scene(
-        "calib_checkerboard",
-        "Calibration: each tactile camera sees the calibration tool's 7 x 8 checkerboard"
-        " (3 mm squares) instead of the gel; frame k shows view k mod 20: the tool's two"
-        " mounting positions, 10 hand-held poses drawn from the seed, then 8 that reach the"
-        " patch's corners and edges.",
-        builders={"sim": build_calib_checkerboard},
-    ),
-    Scene(
-        "calib_slow_roll",
-        "Calibration: nothing in contact (as empty); turn a roller slowly (e.g. 0.2 rad/s)"
-        " and record the tactile cameras' reference frames.",
-        builders={"sim": build_calib_slow_roll},
-    ),
-    Scene(
-        "calib_ball_press",
-        "Calibration: a static ball (radius 4 mm) on a stiff stand, its pole 2-4 mm past the"
-        " mid-plane towards A, +-16 mm along the roller, +-6 mm in height; closing finger A"
-        " presses it into A's sensing patch at the place its config records.",
-        builders={"sim": build_calib_ball_press},
-    ),
-)

@@ -5,7 +5,9 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
-import numpy as np
+from trrg_bt.lazy_import import lazy_module
+
+np = lazy_module("numpy")
 
 
 @dataclass(frozen=True)

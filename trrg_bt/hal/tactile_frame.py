@@ -7,7 +7,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
+from trrg_bt.lazy_import import lazy_module
+
+np = lazy_module("numpy")
 
 
 def tactile_key(finger: str) -> str:

@@ -39,12 +39,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal
-
-import numpy as np
+from typing import Literal, TypeAlias
 
 from trrg_bt.hand_model.limits import FINGERS, MAX_ROLLER_SPEED_RAD_S, PIVOT_LIMIT_RAD
 from trrg_bt.hand_model.roller_geometry import RollerGeometry
+from trrg_bt.lazy_import import lazy_module
+
+np = lazy_module("numpy")
 
 DEFAULT_GEOMETRY = RollerGeometry()
 STILL_M_S = 1e-6  # below this contact speed a finger keeps its pivot and stops rolling
@@ -54,7 +55,7 @@ STILL_M_S = 1e-6  # below this contact speed a finger keeps its pivot and stops 
 _SIDE = {"A": 1.0, "B": -1.0}
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
-Axis = str | Sequence[float] | np.ndarray
+Axis: TypeAlias = "str | Sequence[float] | np.ndarray"  # quoted: numpy loads on use
 
 
 def _unit_axis(axis: Axis) -> np.ndarray:

@@ -13,10 +13,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypeAlias
 
-import numpy as np
+from trrg_bt.lazy_import import lazy_module
 
-ArrayLike = float | np.ndarray
+np = lazy_module("numpy")
+
+
+ArrayLike: TypeAlias = "float | np.ndarray"  # quoted: numpy loads on use
 
 
 @dataclass(frozen=True)
@@ -30,7 +34,7 @@ class RollerGeometry:
     def __post_init__(self) -> None:
         if self.r0_m <= 0 or self.length_m <= 0 or self.length_m / 2 >= self.r0_m:
             raise ValueError("need r0_m > 0 and 0 < length_m < 2 r0_m")
-        if self.radius_at(self.u_max) <= 0:
+        if self.r0_m * math.cos(self.u_max) <= self.d0_m:  # radius_at(u_max), without numpy
             raise ValueError("d0_m leaves no roller at its ends (R0 cos u_max <= D0)")
 
     @property

@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
+from trrg_bt.lazy_import import lazy_module
+
+np = lazy_module("numpy")
+
 
 _EPS = 1e-12
 
