@@ -30,7 +30,9 @@ class TactileSensor(Sensor):
     def __init__(self, backend: Backend, finger: str):
         if finger not in FINGERS:
             raise ValueError(f"no finger '{finger}': the fingers are A and B")
-        directory = sensor_dir(backend.name, backend.sensor_id(finger), finger)
+        directory = sensor_dir(
+            backend.name, backend.sensor_id(finger), finger, backend.calibration_root()
+        )
         try:
             calibration = SensorCalibration.load(directory, finger, backend.name)
         except CalibrationMissing as error:
@@ -49,7 +51,9 @@ class TactileSensor(Sensor):
         """Whether both fingers' calibration files for `backend`'s sensors are there and of
         the current formats (their arrays are not read)."""
         for finger in FINGERS:
-            directory = sensor_dir(backend.name, backend.sensor_id(finger), finger)
+            directory = sensor_dir(
+                backend.name, backend.sensor_id(finger), finger, backend.calibration_root()
+            )
             try:
                 SensorCalibration.check(directory, backend.name)
             except CalibrationMissing:
@@ -61,13 +65,14 @@ class TactileSensor(Sensor):
         """Run every calibration stage for both of `backend`'s sensors, on the scenes
         `open_scene` opens, and keep the files where the constructor looks."""
         ids = {f: backend.sensor_id(f) for f in FINGERS}
-        kept_in = sensor_dir(backend.name, ids[FINGERS[0]], FINGERS[0]).parent.parent
+        root = backend.calibration_root()
+        kept_in = sensor_dir(backend.name, ids[FINGERS[0]], FINGERS[0], root).parent.parent
         print(
             f"the {backend.name} tactile sensors are not calibrated yet: calibrating them once"
             f" (cached in {kept_in})",
             file=sys.stderr,
         )
-        stages.calibrate(open_scene, backend.name, ids, STAGES)
+        stages.calibrate(open_scene, backend.name, ids, STAGES, root)
 
     def poll(self, now_s: float) -> TactileFrame | None:
         camera = self.backend.devices.cameras.get(self.finger)

@@ -14,6 +14,7 @@ runner's safe stop follows.
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 
 from trrg_bt.drivers.hardware.config import HardwareSettings, load_hardware
 from trrg_bt.drivers.hardware.hand import HardwareHand
@@ -78,6 +79,10 @@ class HardwareBackend(Backend):
         """The camera's stream names the physical sensor its calibration belongs to."""
         return getattr(self.settings.cameras, finger).url
 
+    def calibration_root(self) -> Path:
+        """The hardware file's `calibration.dir`."""
+        return self.settings.calibration_dir
+
     def start(self) -> None:
         """Open and check every device, then activate them; StartupError if any check fails."""
         if self.started:
@@ -87,14 +92,28 @@ class HardwareBackend(Backend):
             for board in self.motor_boards.values():
                 self._open(board.open, board.close, board.check)
             self._open(self.arm.open, self.arm.close, self.arm.check)
+            # The run's time starts here, not with the slow connections before: the cameras
+            # put their frames' capture times on it from their first frame on.
+            self.clock.reset()
             for camera in self.cameras.values():
                 self._open(camera.open, camera.close, camera.check)
             self.hand.activate()
         except StartupError:
             self.close()
             raise
-        self.clock.reset()  # the run's time starts with its first tick, not with start-up
         self.started = True
+
+    def start_cameras(self) -> None:
+        """Open and check the tactile cameras only (StartupError if one fails): calibrating
+        a camera needs nothing else of the hand powered or connected."""
+        if self.started:
+            return
+        try:
+            for camera in self.cameras.values():
+                self._open(camera.open, camera.close, camera.check)
+        except StartupError:
+            self.close()
+            raise
 
     def step(self, dt_s: float) -> None:
         """Nothing: the real world moves on by itself (the runner paces the ticks)."""

@@ -115,6 +115,11 @@ class ArmSettings:
     connect_timeout_s: float = param(
         "how long connecting may take before it has failed", 5.0, range=(0.1, 60.0)
     )
+    watchdog_hz: float = param(
+        "the RTDE watchdog: the controller stops the arm when the loop reads it less often",
+        10.0,
+        range=(1.0, 500.0),
+    )
 
 
 @dataclass(frozen=True)
@@ -140,7 +145,8 @@ class CalibrationSettings:
     """Where this hand's tactile calibration files live."""
 
     dir: str = param(
-        "folder of the calibration files trrg-calibrate writes", "~/.cache/trrg-bt/calibration"
+        "folder of the tactile calibration: trrg-calibrate writes it there, runs read it",
+        "~/.cache/trrg-bt/calibration",
     )
 
 

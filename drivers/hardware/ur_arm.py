@@ -169,6 +169,7 @@ class URArm(Arm):
             settings.host,
             rtde_frequency_hz=settings.rtde_frequency_hz,
             connect_timeout_s=settings.connect_timeout_s,
+            watchdog_hz=settings.watchdog_hz,
             **options,  # type: ignore[arg-type]
         )
 

@@ -12,7 +12,9 @@ load cell), per finger:
   shear stiffness.
 
 The scenes come from the `OpenScene` callable the caller passes (`trrg_bt.runtime.launch`
-builds it from the backend plugins), so nothing here knows how backends are made.
+builds it from the backend plugins), so nothing here knows how backends are made. The
+fits from the frames (`press_from_frames`, `fit_presses`, `contact_shear_mm`) are also the
+real hand's (`guided.py`).
 """
 
 from __future__ import annotations
@@ -174,12 +176,62 @@ def calibrate_references(
 
 # --- photometric and forces -----------------------------------------------------------------
 @dataclass
-class _Press:
+class Press:
+    """One ball press as the fit takes it: the unwarped frame (gel only, the rest from the
+    background), the no-contact reference it is compared with, where the image shows gel,
+    and the normal force the ball was pressed with (N)."""
+
     unwarped: np.ndarray
     background: np.ndarray
     region: np.ndarray  # where the image shows gel (roller_print.gel_region)
-    reading: LoadCellReading
-    sequence: int
+    normal_n: float
+
+
+def press_from_frames(
+    unwarper: Unwarper,
+    table: ReferenceTable,
+    untouched_image: np.ndarray,
+    pressed_image: np.ndarray,
+    normal_n: float,
+) -> Press:
+    """A `Press` from the raw frames just before and during a press: the background is
+    the reference that the untouched frame matches (the roller has not turned since)."""
+    unwarped = unwarper(pressed_image)
+    background = table.background(table.lookup(unwarper(untouched_image)))
+    region = gel_region(unwarper.visible_mask, unwarper.px_per_mm)
+    unwarped = np.where(region[..., None], unwarped, background)
+    return Press(unwarped, background, region, float(normal_n))
+
+
+def fit_presses(
+    presses: list[Press], px_per_mm: float, finger: str
+) -> tuple[PhotometricModel, float]:
+    """The colour-to-gradient model learnt from the presses' contact circles (found in the
+    images), and the normal stiffness (N per mm of peak depth) it then reads in them.
+
+    Raises:
+        ProcedureError: a press shows no contact.
+    """
+    circles = []
+    for k, press in enumerate(presses):
+        try:
+            circles.append(press_circle(press, px_per_mm))
+        except ProcedureError as error:
+            raise ProcedureError(f"finger {finger}, press {k}: {error}") from None
+    centers, radii = zip(*circles, strict=True)
+    model = calibrate_photometric_model(
+        presses[0].background,
+        [p.unwarped for p in presses],
+        list(centers),
+        list(radii),
+        BALL_RADIUS_MM,
+        1.0 / px_per_mm,
+    )
+    peaks = [float(model.depth(p.unwarped, p.background).max()) for p in presses]
+    normal = fit_through_origin(
+        np.array(peaks), np.array([p.normal_n for p in presses]), "normal stiffness"
+    )
+    return model, normal
 
 
 def calibrate_photometric(
@@ -191,31 +243,13 @@ def calibrate_photometric(
     """Ball presses -> colour-to-gradient model and normal stiffness; pushes -> shear."""
     result = {}
     for finger in unwarpers:
-        presses: list[_Press] = []
+        presses: list[Press] = []
         seed = 0
         for force_n in PRESS_FORCES_N:
             for _ in range(PRESSES_PER_FORCE):
                 presses.append(_press(open_scene, seed, finger, force_n, unwarpers, references))
                 seed += 1
-        circles = []
-        for k, press in enumerate(presses):
-            try:
-                circles.append(_press_circle(press, px_per_mm))
-            except ProcedureError as error:
-                raise ProcedureError(f"finger {finger}, press {k}: {error}") from None
-        centers, radii = zip(*circles, strict=True)
-        model = calibrate_photometric_model(
-            presses[0].background,
-            [p.unwarped for p in presses],
-            list(centers),
-            list(radii),
-            BALL_RADIUS_MM,
-            1.0 / px_per_mm,
-        )
-        peaks = [float(model.depth(p.unwarped, p.background).max()) for p in presses]
-        normal = fit_through_origin(
-            np.array(peaks), np.array([p.reading.normal_n for p in presses]), "normal stiffness"
-        )
+        model, normal = fit_presses(presses, px_per_mm, finger)
         shear = _shear_stiffness(open_scene, finger, unwarpers, references, model, px_per_mm)
         result[finger] = (model, GelStiffness(normal, shear))
     return result
@@ -235,7 +269,7 @@ def _hand_facing_ball(backend: Backend, finger: str) -> None:
     raise ProcedureError("the wrist did not turn the hand to the calibration ball")
 
 
-def _press(open_scene, seed, finger, force_n, unwarpers, references) -> _Press:
+def _press(open_scene, seed, finger, force_n, unwarpers, references) -> Press:
     backend = open_scene("calib_ball_press", seed)
     try:
         backend.use_tactile_cameras()
@@ -248,15 +282,12 @@ def _press(open_scene, seed, finger, force_n, unwarpers, references) -> _Press:
         reading = read_load_cell(backend, finger, frame.sequence)
     finally:
         backend.close()
-    unwarped = unwarpers[finger](frame.image)
-    table = references[finger]
-    background = table.background(table.lookup(unwarpers[finger](untouched.image)))
-    region = gel_region(unwarpers[finger].visible_mask, unwarpers[finger].px_per_mm)
-    unwarped = np.where(region[..., None], unwarped, background)
-    return _Press(unwarped, background, region, reading, frame.sequence)
+    return press_from_frames(
+        unwarpers[finger], references[finger], untouched.image, frame.image, reading.normal_n
+    )
 
 
-def _press_circle(press: _Press, px_per_mm: float) -> tuple[tuple[float, float], float]:
+def press_circle(press: Press, px_per_mm: float) -> tuple[tuple[float, float], float]:
     """The contact circle of a press, from the difference image with the markers left out
     (they shift under load and would dominate it): the centroid of the region that
     changed, and the radius of a circle of its area."""
@@ -306,28 +337,42 @@ def _shear_stiffness(open_scene, finger, unwarpers, references, model, px_per_mm
             target = np.asarray(start.position_m) + step_m * axis
             arm.move_linear(Pose(tuple(target), start.rotation_rad), 0.01, 0.5)
             frame = settled_frame(backend, finger, 0.5)
-            unwarped = unwarper(frame.image)
-            match = table.lookup(unwarped)
-            background = table.background(match)
-            measured = np.where(region[..., None], unwarped, background)
-            depth_mm = model.depth(measured, background)
-            mask = depth_mm > 0.05
-            reference = markers.detect(background, mask=region)
-            current = markers.detect(unwarped, mask=region)
-            track = markers.track(reference, current, threshold_px=0.6 * px_per_mm)
-            contact = contact_features(np.where(mask, 1.0, 0.0), px_per_mm, 0.5)
-            loaded_px = track.displacement_px - parallax.displacement_px(reference, depth_mm)
-            features = shear_features(
-                reference,
-                loaded_px,
-                px_per_mm,
-                mask,
-                contact.centroid_px if contact.found else None,
-                core_radius_mm=SHEAR_CORE_RADIUS_MM,
-            )
+            shear_mm.append(contact_shear_mm(frame.image, unwarper, table, parallax, region, model))
             reading = read_load_cell(backend, finger, frame.sequence)
-            shear_mm.append(math.hypot(*features.shear_mm))
             force_n.append(math.hypot(*reading.tangential_n))
     finally:
         backend.close()
     return fit_through_origin(np.array(shear_mm), np.array(force_n), "shear stiffness")
+
+
+def contact_shear_mm(
+    image: np.ndarray,
+    unwarper: Unwarper,
+    table: ReferenceTable,
+    parallax: ParallaxField,
+    region: np.ndarray,
+    model: PhotometricModel,
+) -> float:
+    """How far (mm) the markers in a press's contact have moved in a raw frame, less their
+    parallax, as the pipeline measures shear: what a tangential force is fitted against."""
+    px_per_mm = unwarper.px_per_mm
+    unwarped = unwarper(image)
+    match = table.lookup(unwarped)
+    background = table.background(match)
+    measured = np.where(region[..., None], unwarped, background)
+    depth_mm = model.depth(measured, background)
+    mask = depth_mm > 0.05
+    reference = markers.detect(background, mask=region)
+    current = markers.detect(unwarped, mask=region)
+    track = markers.track(reference, current, threshold_px=0.6 * px_per_mm)
+    contact = contact_features(np.where(mask, 1.0, 0.0), px_per_mm, 0.5)
+    loaded_px = track.displacement_px - parallax.displacement_px(reference, depth_mm)
+    features = shear_features(
+        reference,
+        loaded_px,
+        px_per_mm,
+        mask,
+        contact.centroid_px if contact.found else None,
+        core_radius_mm=SHEAR_CORE_RADIUS_MM,
+    )
+    return math.hypot(*features.shear_mm)

@@ -3,7 +3,9 @@
 `trrg-calibrate` and the simulator's first tactile run (through
 `TactileSensor.calibrate`) both come here. Stages build on each other: the reference
 table is recorded through the calibrated camera's unwarp, the photometric model from
-presses looked up in the reference table.
+presses looked up in the reference table. What each stage measures comes from a
+`Procedures`: the simulator's calibration scenes (`procedures.py`), or a person at the
+real hand (`guided.py`); the files and their order are the same.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Protocol
 
 from trrg_bt.hal.sensor import OpenScene
 from trrg_bt.hand_model.limits import FINGERS
@@ -28,8 +31,43 @@ from trrg_bt.sensors.calibration.directory import (
     sensor_dir,
     write_settings,
 )
+from trrg_bt.sensors.forces import GelStiffness
+from trrg_bt.sensors.photometric.model import PhotometricModel
 from trrg_bt.sensors.reference import ReferenceTable
 from trrg_bt.sensors.unwarp import Unwarper
+
+
+class Procedures(Protocol):
+    """What each stage measures, for both fingers."""
+
+    def cameras(self) -> dict[str, CameraCalibration]: ...
+
+    def references(
+        self, unwarpers: dict[str, Unwarper], px_per_mm: float
+    ) -> dict[str, ReferenceTable]: ...
+
+    def photometric(
+        self,
+        unwarpers: dict[str, Unwarper],
+        tables: dict[str, ReferenceTable],
+        px_per_mm: float,
+    ) -> dict[str, tuple[PhotometricModel, GelStiffness]]: ...
+
+
+class SceneProcedures:
+    """The stages on a simulated backend's calibration scenes (`procedures.py`)."""
+
+    def __init__(self, open_scene: OpenScene):
+        self.open_scene = open_scene
+
+    def cameras(self) -> dict[str, CameraCalibration]:
+        return procedures.calibrate_cameras(self.open_scene)
+
+    def references(self, unwarpers, px_per_mm):
+        return procedures.calibrate_references(self.open_scene, unwarpers, px_per_mm)
+
+    def photometric(self, unwarpers, tables, px_per_mm):
+        return procedures.calibrate_photometric(self.open_scene, unwarpers, tables, px_per_mm)
 
 
 def calibrate(
@@ -49,6 +87,24 @@ def calibrate(
         CalibrationMissing: a stage needs an earlier stage's files that are not there.
         procedures.ProcedureError: a scene did not give what a procedure needs.
     """
+    return run_stages(SceneProcedures(open_scene), backend_name, sensor_ids, stages, root, report)
+
+
+def run_stages(
+    measure: Procedures,
+    backend_name: str,
+    sensor_ids: dict[str, str],
+    stages: Sequence[str] = STAGES,
+    root: Path | None = None,
+    report: Callable[[str], None] = lambda line: print(line, file=sys.stderr),
+) -> dict[str, Path]:
+    """`calibrate` with the measurements of `measure`; the earlier stages' files a stage
+    needs are checked before it measures anything.
+
+    Raises:
+        CalibrationMissing: a stage needs an earlier stage's files that are not there.
+        procedures.ProcedureError: a procedure did not get what it needs.
+    """
     unknown = sorted(set(stages) - set(STAGES))
     if unknown:
         raise ValueError(f"unknown calibration stage(s) {unknown}; the stages are {STAGES}")
@@ -58,21 +114,21 @@ def calibrate(
     px_per_mm = UNWARP_PX_PER_MM
     if "camera" in stages:
         report(f"calibrating the {backend_name} tactile cameras from the checkerboard views")
-        for finger, camera in procedures.calibrate_cameras(open_scene).items():
+        for finger, camera in measure.cameras().items():
             camera.save(dirs[finger] / CAMERA_FILE)
             report(f"  {finger}: reprojection {camera_rms(camera):.3f} px")
     if "reference" in stages or "photometric" in stages:
         unwarpers = {f: _unwarper(dirs[f], backend_name, px_per_mm) for f in FINGERS}
     if "reference" in stages:
         report("recording the reference frames: both rollers turning slowly, nothing in contact")
-        tables = procedures.calibrate_references(open_scene, unwarpers, px_per_mm)
+        tables = measure.references(unwarpers, px_per_mm)
         for finger, table in tables.items():
             table.save(dirs[finger] / REFERENCE_FILE)
             report(f"  {finger}: {len(table)} references")
     if "photometric" in stages:
         report("pressing the calibration ball: colour-to-gradient model and gel stiffness")
         tables = {f: _table(dirs[f], backend_name) for f in FINGERS}
-        fitted = procedures.calibrate_photometric(open_scene, unwarpers, tables, px_per_mm)
+        fitted = measure.photometric(unwarpers, tables, px_per_mm)
         for finger, (model, stiffness) in fitted.items():
             model.save(dirs[finger] / PHOTOMETRIC_FILE)
             stiffness.save(dirs[finger] / STIFFNESS_FILE)
@@ -81,6 +137,33 @@ def calibrate(
                 f" shear {stiffness.shear_n_per_mm:.2f} N/mm"
             )
     return dirs
+
+
+def check_inputs(
+    backend_name: str,
+    sensor_ids: dict[str, str],
+    stages: Sequence[str],
+    root: Path | None = None,
+) -> None:
+    """What `run_stages` would find missing, found before anything is started: an earlier
+    stage's file that a stage reads and that neither exists nor is made on the way.
+
+    Raises:
+        CalibrationMissing: naming the file and the command that makes it.
+    """
+    needs = []
+    if ("reference" in stages or "photometric" in stages) and "camera" not in stages:
+        needs.append((CAMERA_FILE, "camera"))
+    if "photometric" in stages and "reference" not in stages:
+        needs.append((REFERENCE_FILE, "reference"))
+    for finger in FINGERS:
+        directory = sensor_dir(backend_name, sensor_ids[finger], finger, root)
+        for name, stage in needs:
+            if not (directory / name).exists():
+                raise CalibrationMissing(
+                    f"no {stage} calibration at {directory / name}: run `trrg-calibrate"
+                    f" {stage} --backend {backend_name}` first"
+                )
 
 
 def camera_rms(camera: CameraCalibration) -> float:

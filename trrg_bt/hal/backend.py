@@ -51,6 +51,11 @@ class Backend(ABC):
     def start(self) -> None:  # noqa: B027 - optional hook
         """Connect or load; called once before the first tick."""
 
+    def start_cameras(self) -> None:
+        """Start only what the tactile cameras need, for a camera calibration on the bench
+        (the camera and its mirror before the roller is assembled); by default everything."""
+        self.start()
+
     @abstractmethod
     def step(self, dt_s: float) -> None:
         """Advance the world by `dt_s` (simulated) or do nothing (real time)."""
@@ -69,3 +74,8 @@ class Backend(ABC):
         """Names `finger`'s physical tactile sensor, so that calibration files made for one
         sensor are never applied to another."""
         return "default"
+
+    def calibration_root(self) -> Path | None:
+        """The folder this backend's sensors keep their calibration under (None: the
+        default, `$TRRG_BT_CALIBRATION_DIR` or the cache)."""
+        return None

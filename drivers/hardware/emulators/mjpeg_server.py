@@ -44,7 +44,7 @@ DEFAULT_JPEG_QUALITY = 85  # input_raspicam's default -quality
 _REQUEST_TIMEOUT_S = 2.0
 _POLL_S = 0.05
 
-FrameSource = Callable[[float], np.ndarray]
+FrameSource = Callable[[float], "np.ndarray | None"]  # None: no new frame yet
 
 
 def moving_pattern(width_px: int = 640, height_px: int = 480) -> FrameSource:
@@ -94,8 +94,9 @@ class _Client:
 class MJPEGServer:
     """An emulated mjpg_streamer (input plugin + output_http) on a loopback address.
 
-    `frame_source(t_s)` gives the RGB uint8 image at `t_s` seconds since `start()`; it is
-    called at `rate_hz` on the server's own thread. Use as a context manager, or call
+    `frame_source(t_s)` gives the RGB uint8 image at `t_s` seconds since `start()`, or None
+    when it has no new frame (nothing is published then); it is called at `rate_hz` on the
+    server's own thread. Use as a context manager, or call
     `start()` and `stop()`; after `stop()` no thread or socket of it is left.
     """
 
@@ -252,7 +253,10 @@ class MJPEGServer:
             if self._stalled.is_set():
                 continue
             try:
-                jpeg = self._encode(self.frame_source(due - start))
+                image = self.frame_source(due - start)
+                if image is None:  # the source has no new frame yet
+                    continue
+                jpeg = self._encode(image)
             except Exception as error:  # the camera dies; clients see a stall
                 self._source_error = error
                 return

@@ -283,13 +283,17 @@ class MotorBoardEmulator:
         pivot_max_speed_rad_s: float = 3.0,
         roller_max_speed_rad_s: float = MAX_ROLLER_SPEED_RAD_S * ROLLER_GEAR_RATIO,
         tcp_host: str | None = None,
+        motors: Sequence[EmulatedMotor] | None = None,
     ):
-        motors = finger_motors(
-            motor_count,
-            pivot_limit_rad=pivot_limit_rad,
-            pivot_max_speed_rad_s=pivot_max_speed_rad_s,
-            roller_max_speed_rad_s=roller_max_speed_rad_s,
-        )
+        """`motors` replaces the board's own motor models (and `motor_count` and the speed
+        and limit settings), e.g. with motors whose shafts are joints of a simulated world."""
+        if motors is None:
+            motors = finger_motors(
+                motor_count,
+                pivot_limit_rad=pivot_limit_rad,
+                pivot_max_speed_rad_s=pivot_max_speed_rad_s,
+                roller_max_speed_rad_s=roller_max_speed_rad_s,
+            )
         self.board = EmulatedBoard(
             motors,
             board_id=board_id,

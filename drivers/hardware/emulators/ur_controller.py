@@ -32,6 +32,7 @@ import socket
 import struct
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -798,6 +799,7 @@ class URControllerEmulator:
             self.args += ["--start-pose", *(repr(v) for v in start_pose.as_list())]
         self.process: subprocess.Popen | None = None
         self._lines = bytearray()
+        self._channel = threading.Lock()  # one request and its reply at a time
 
     def start(self) -> URControllerEmulator:
         command = [sys.executable, "-m", __spec__.name if __spec__ else __name__, *self.args]
@@ -819,12 +821,17 @@ class URControllerEmulator:
         return self.process is not None and self.process.poll() is None
 
     def request(self, op: str, timeout_s: float = 5.0, **args: Any) -> dict[str, Any]:
-        if not self.alive:
-            raise EmulatorError(f"UR controller emulator on {self.host} is not running")
-        assert self.process is not None and self.process.stdin is not None
-        self.process.stdin.write((json.dumps({"op": op, **args}) + "\n").encode())
-        self.process.stdin.flush()
-        reply = self._read_line(timeout_s)
+        """One control-channel request and its reply; safe to call from several threads."""
+        with self._channel:
+            if not self.alive:
+                raise EmulatorError(f"UR controller emulator on {self.host} is not running")
+            assert self.process is not None and self.process.stdin is not None
+            try:
+                self.process.stdin.write((json.dumps({"op": op, **args}) + "\n").encode())
+                self.process.stdin.flush()
+            except (BrokenPipeError, ValueError) as error:  # it exited, or was closed
+                raise EmulatorError(f"UR controller emulator on {self.host}: {error}") from None
+            reply = self._read_line(timeout_s)
         if not reply.get("ok"):
             raise EmulatorError(f"UR controller emulator: {op}: {reply.get('error')}")
         return reply
