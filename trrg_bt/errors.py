@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 import difflib
+import reprlib
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 
-@dataclass(frozen=True)
-class Location:
-    """A place in a tree file; line and column are 1-based."""
+class Location(NamedTuple):
+    """A place in a tree file; line and column are 1-based.
+
+    A named tuple: every value of a tree has one, and a tuple is made 2-6x faster than a
+    frozen dataclass and takes less than half its memory.
+    """
 
     file: str
     line: int
@@ -57,9 +62,32 @@ class StartupError(Exception):
     """
 
 
+# Past these a suggestion costs more than it helps: no name is that long, no file has that
+# many names, and a message stays quick to make whatever the input.
+_HINT_WORD_CHARS = 100
+_HINT_CANDIDATES = 5_000
+
+
 def did_you_mean(word: str, candidates: Iterable[str]) -> str:
     """A ' (did you mean ...?)' suffix for the closest candidates, or ''."""
-    matches = difflib.get_close_matches(word, list(candidates), n=3, cutoff=0.6)
+    if len(word) > _HINT_WORD_CHARS:
+        return ""
+    names = [c for c in candidates if len(c) <= _HINT_WORD_CHARS]
+    if len(names) > _HINT_CANDIDATES:
+        return ""
+    matches = difflib.get_close_matches(word, names, n=3, cutoff=0.6)
     if not matches:
         return ""
     return " (did you mean " + " or ".join(f"'{m}'" for m in matches) + "?)"
+
+
+_BRIEF = reprlib.Repr()
+_BRIEF.maxstring = _BRIEF.maxother = 60
+_BRIEF.maxlist = _BRIEF.maxtuple = 8
+_BRIEF.maxdict = 4
+_BRIEF.maxlevel = 3
+
+
+def brief(value: Any) -> str:
+    """`repr(value)`, shortened where long: messages quote what was written, whatever its size."""
+    return _BRIEF.repr(value)

@@ -88,7 +88,7 @@ def _load_entry_points(manager: pluggy.PluginManager) -> None:
             continue
         try:
             plugin = entry.load()
-        except Exception as error:
+        except (Exception, SystemExit) as error:
             raise PluginError(_broken(entry.name, f"{type(error).__name__}: {error}")) from error
         manager.register(plugin, name=entry.name)
 
@@ -118,7 +118,8 @@ def load_plugins(
                 impl.function(**{registry_name: registry})
             except DuplicateNameError:
                 raise
-            except Exception as error:
-                raise PluginError(_broken(impl.plugin_name, str(error))) from error
+            except (Exception, SystemExit) as error:  # a hook's sys.exit() is its fault too
+                problem = f"{hook_name} raised {type(error).__name__}: {error}"
+                raise PluginError(_broken(impl.plugin_name, problem)) from error
         registry.current_plugin = "<direct>"
     return plugins

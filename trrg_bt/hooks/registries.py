@@ -67,7 +67,7 @@ class Entry(Generic[T]):
             found: Any = importlib.import_module(module_name)
             for part in attribute.split("."):
                 found = getattr(found, part)
-        except Exception as error:
+        except (Exception, SystemExit) as error:  # a module's sys.exit() on import too
             raise PluginError(
                 f"plugin '{self.plugin}': '{self.name}' ({self.target}) cannot be loaded:"
                 f" {type(error).__name__}: {error}"

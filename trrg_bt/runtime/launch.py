@@ -6,7 +6,7 @@ The CLI and tests both start runs through here, so they cannot drift apart.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +20,7 @@ from trrg_bt.hooks.manager import Plugins, load_plugins
 from trrg_bt.runtime.runner import RunConfig, RunObserver, RunResult, run_tree
 from trrg_bt.tree.builder import BuiltTree, build
 from trrg_bt.tree.loader import Catalogue, load
+from trrg_bt.tree.node import Action
 
 TACTILE_PREFIX = tactile_key("")
 
@@ -38,6 +39,7 @@ class LaunchOptions:
     max_ticks: int | None = None
     sets: Mapping[str, Any] = field(default_factory=dict)
     hardware_file: Path | None = None
+    tick_budget_s: float | None = None  # RunConfig.tick_budget_s
 
 
 def catalogue(plugins: Plugins, extra_nodes: Iterable[type] = ()) -> Catalogue:
@@ -151,6 +153,46 @@ def scene_opener(backend_name: str, plugins: Plugins | None = None) -> OpenScene
     return open_scene
 
 
+def node_plugins(plugins: Plugins) -> dict[str, str]:
+    """Node type -> the plugin that registered it, for the run's fault messages."""
+    return {entry.name: entry.plugin for entry in plugins.nodes.entries()}
+
+
+def can_time_out(tree: BuiltTree) -> bool:
+    """Whether anything in `tree` bounds its run: a `timeout` decorator, or a node whose
+    `timeout_s` is not null, given or by default (a blackboard-bound one counts)."""
+    for node in tree.nodes:
+        if node.type_name == "timeout":
+            return True
+        behaviour = node.behaviour
+        if not isinstance(behaviour, Action):
+            continue
+        spec = next((s for s in behaviour.param_specs() if s.name == "timeout_s"), None)
+        if spec is None:
+            continue
+        if "timeout_s" in behaviour.bound_params:
+            return True
+        default = None if spec.required else spec.default
+        if behaviour.literal_params.get("timeout_s", default) is not None:
+            return True
+    return False
+
+
+def unbounded_run_warning(tree: BuiltTree, backend: Backend, options: LaunchOptions) -> str | None:
+    """One line when the run may never end and nobody is watching it in real time: no
+    --timeout-s, no tick limit, nothing in the tree that times out, a simulated backend."""
+    if options.timeout_s is not None or options.max_ticks is not None or backend.realtime:
+        return None
+    if can_time_out(tree):
+        return None
+    name = tree.nodes[0].path if tree.nodes else "the tree"
+    return (
+        f"nothing in tree '{name}' times out (no timeout decorator, no node with a timeout_s)"
+        f" and backend '{backend.name}' is simulated: the run may never end; bound it with"
+        " --timeout-s"
+    )
+
+
 def make_controllers(plugins: Plugins) -> dict[str, Any]:
     """The run context's controllers: every registered one by name (a replacement in place
     of what it replaced)."""
@@ -161,8 +203,12 @@ def launch(
     options: LaunchOptions,
     observers: Iterable[RunObserver] = (),
     plugins: Plugins | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> RunResult:
-    """Load the tree, set up the backend and run; bad input raises before anything moves."""
+    """Load the tree, set up the backend and run; bad input raises before anything moves.
+
+    `warn` is given the one-line warning of a run that may never end (trrg-run prints it).
+    """
     plugins = plugins or load_plugins()
     tree = load_tree(options.tree, plugins, options.sets)
     backend = make_backend(
@@ -173,6 +219,17 @@ def launch(
         options.rate_hz,
         options.hardware_file,
     )
+    warning = unbounded_run_warning(tree, backend, options)
+    if warning is not None and warn is not None:
+        warn(warning)
     sensors = make_sensors(plugins, backend, tree)
-    config = RunConfig(options.rate_hz, options.timeout_s, options.max_ticks)
-    return run_tree(tree, backend, sensors, config, observers, make_controllers(plugins))
+    config = RunConfig(options.rate_hz, options.timeout_s, options.max_ticks, options.tick_budget_s)
+    return run_tree(
+        tree,
+        backend,
+        sensors,
+        config,
+        observers,
+        make_controllers(plugins),
+        node_plugins=node_plugins(plugins),
+    )

@@ -1,7 +1,9 @@
 """The tick loop: read devices, update sensors, tick the tree, write commands, step.
 
 Every way a run can end (success, failure, timeout, exception, Ctrl-C, SIGTERM, driver
-fault) goes through the same safe stop before the run returns.
+fault, a behaviour that raises, returns something that is not a Status or blocks its
+tick) goes through the same safe stop before the run returns, with one message naming
+the node, its type and the plugin that brought it.
 """
 
 from __future__ import annotations
@@ -11,8 +13,9 @@ import signal
 import threading
 import time
 import traceback
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from types import FrameType
 from typing import Any, Protocol
 
 import py_trees
@@ -21,7 +24,7 @@ from py_trees.common import Status
 from trrg_bt.errors import DriverFault, StartupError
 from trrg_bt.hal.backend import Backend
 from trrg_bt.hal.sensor import Sensor
-from trrg_bt.runtime.pacing import Pacer
+from trrg_bt.runtime.pacing import BlockedTick, Culprit, Pacer, outside_the_tree
 from trrg_bt.runtime.safe_stop import safe_stop
 from trrg_bt.tree.blackboard import (
     ARM_STATE_KEY,
@@ -29,8 +32,9 @@ from trrg_bt.tree.blackboard import (
     HAND_STATE_KEY,
     Blackboard,
 )
-from trrg_bt.tree.builder import BuiltTree
+from trrg_bt.tree.builder import BuiltTree, TreeNode
 from trrg_bt.tree.context import DeviceHandles, RunContext, device_handles
+from trrg_bt.tree.node import StatusError
 
 EXIT_SUCCESS = 0
 EXIT_FAILURE = 1
@@ -42,19 +46,27 @@ class Aborted(Exception):
     """The run was asked to stop (SIGTERM)."""
 
 
+# A simulated tick has no wall-clock deadline, but one still working after this long is
+# a behaviour blocked in its update(), not a slow machine: it is reported, by node path.
+SIMULATED_TICK_BUDGET_S = 2.0
+
+
 @dataclass(frozen=True)
 class RunConfig:
     rate_hz: float = 100.0
     timeout_s: float | None = None
     max_ticks: int | None = None
+    # Wall time one tick's work may take before what is running is reported (None: the
+    # backend's budget when it runs in real time, else SIMULATED_TICK_BUDGET_S).
+    tick_budget_s: float | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise ValueError(f"rate_hz must be a positive number, got {self.rate_hz}")
-        if self.timeout_s is not None and not (
-            math.isfinite(self.timeout_s) and self.timeout_s > 0
-        ):
-            raise ValueError(f"timeout_s must be a positive number, got {self.timeout_s}")
+        for name in ("timeout_s", "tick_budget_s"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value}")
 
 
 @dataclass
@@ -108,11 +120,13 @@ def run_tree(
     observers: Iterable[RunObserver] = (),
     controllers: dict[str, Any] | None = None,
     blackboard: Blackboard | None = None,
+    node_plugins: Mapping[str, str] | None = None,
 ) -> RunResult:
     """Tick `tree` on `backend` until it finishes, times out or is stopped.
 
     Pass `blackboard` to look at it after the run (tests do); by default each run
-    has its own.
+    has its own. `node_plugins` (node type -> the plugin that registered it) lets a
+    behaviour's fault name its plugin.
     """
     observers = list(observers)
     blackboard = blackboard if blackboard is not None else Blackboard()
@@ -128,53 +142,60 @@ def run_tree(
         dict(controllers or {}),
     )
     run = Run(tree, backend, context, handles, config, wall_start_s=time.perf_counter())
+    faults = _NodeFaults(tree, node_plugins or {})
     period_s = 1.0 / config.rate_hz
-    pacer = Pacer(period_s, backend.tick_budget_s, backend.overruns_to_stop)
+    pacer = Pacer(
+        period_s,
+        _tick_budget_s(config, backend),
+        backend.overruns_to_stop,
+        backend.realtime,
+        faults.running_at,
+    )
     result: RunResult | None = None
     restore_signals = _raise_on_sigterm()
     nothing_moved = False  # a failed start-up check: no safe stop to make
     try:
-        backend.start()
-        for node in tree.nodes:
-            node.behaviour.setup(context=context)
-        for observer in observers:
-            observer.on_start(run)
-        while True:
-            pacer.start_tick()
-            _publish_inputs(run, sensors)
-            for _ in tree.root.tick():
-                pass
-            handles.send(backend.devices)
-            blackboard.set(HAND_COMMAND_KEY, handles.hand.pending)
-            run.tick += 1
+        with pacer:
+            backend.start()
+            for node in tree.nodes:
+                node.behaviour.setup(context=context)
             for observer in observers:
-                observer.on_tick(run)
-            result = _finished(run)
-            if result is not None:
-                break
-            backend.check_faults()
-            if backend.realtime:
+                observer.on_start(run)
+            while True:
+                pacer.start_tick()
+                _publish_inputs(run, sensors)
+                for _ in tree.root.tick():
+                    pass
+                handles.send(backend.devices)
+                blackboard.set(HAND_COMMAND_KEY, handles.hand.pending)
+                run.tick += 1
+                for observer in observers:
+                    observer.on_tick(run)
+                result = _finished(run)
+                if result is not None:
+                    break
+                backend.check_faults()
                 pacer.end_tick()
-            else:
-                backend.step(period_s)
+                if not backend.realtime:
+                    backend.step(period_s)
     except StartupError as error:
         nothing_moved = True
         result = RunResult("fault", EXIT_FAULT, f"start-up check failed: {error}")
     except DriverFault as fault:
         result = RunResult("fault", EXIT_FAULT, f"driver fault: {fault}")
+    except BlockedTick as blocked:
+        result = RunResult("fault", EXIT_FAULT, str(blocked), failing_path=blocked.path)
     except KeyboardInterrupt:
         result = RunResult("aborted", EXIT_FAULT, "interrupted (Ctrl-C)")
     except Aborted as stop:
         result = RunResult("aborted", EXIT_FAULT, str(stop))
-    except Exception as error:
-        path = _raising_node(tree, error)
-        where = f" in {path}" if path else ""
-        result = RunResult(
-            "error", EXIT_FAULT, f"{type(error).__name__}{where}: {error}", failing_path=path
-        )
+    except (Exception, SystemExit) as error:  # a plugin's sys.exit() must not skip the stop
+        path, message = faults.message(error)
+        faults.retire_terminate(error)
+        result = RunResult("error", EXIT_FAULT, message, failing_path=path)
     finally:
         ended_s = run.now_s  # before the safe stop and the closing, which real time goes on through
-        problems = _shut_down(run, sensors, safe_stop_first=not nothing_moved)
+        problems = _shut_down(run, sensors, faults, safe_stop_first=not nothing_moved)
         restore_signals()
     assert result is not None
     result.ticks = run.tick
@@ -185,6 +206,16 @@ def run_tree(
     for observer in observers:
         observer.on_end(run, result)
     return result
+
+
+def _tick_budget_s(config: RunConfig, backend: Backend) -> float:
+    """The wall time a tick's work may take: the run's choice, else the backend's when it
+    runs in real time (its period when it names none), else SIMULATED_TICK_BUDGET_S."""
+    if config.tick_budget_s is not None:
+        return config.tick_budget_s
+    if backend.realtime:
+        return backend.tick_budget_s or 1.0 / config.rate_hz
+    return SIMULATED_TICK_BUDGET_S
 
 
 def _publish_inputs(run: Run, sensors: Sequence[Sensor]) -> None:
@@ -229,26 +260,76 @@ def failing_node(tree: BuiltTree) -> tuple[str, str]:
     return tree.path_of(node), message
 
 
-def _raising_node(tree: BuiltTree, error: BaseException) -> str | None:
-    """The innermost tree node whose method was running when `error` was raised."""
-    known = {id(n.behaviour): n.path for n in tree.nodes}
-    found = None
-    for frame, _ in traceback.walk_tb(error.__traceback__):
-        owner = frame.f_locals.get("self")
-        if owner is not None and id(owner) in known:
-            found = known[id(owner)]
-    return found
+class _NodeFaults:
+    """Says which node a fault happened in, by the frames that were running: the innermost
+    frame of a method of one of the tree's behaviours names the node and the method."""
+
+    def __init__(self, tree: BuiltTree, node_plugins: Mapping[str, str]):
+        self.nodes = {id(n.behaviour): n for n in tree.nodes}
+        self.node_plugins = node_plugins
+
+    def innermost(self, frames: Iterable[FrameType]) -> tuple[TreeNode, str] | None:
+        """The node and method of the innermost of `frames` (outermost first) that is a
+        method of one of the tree's behaviours."""
+        found = None
+        for frame in frames:
+            node = self.nodes.get(id(frame.f_locals.get("self")))
+            if node is not None:
+                found = (node, frame.f_code.co_name)
+        return found
+
+    def origin(self, node: TreeNode) -> str:
+        """The node's type and where it comes from: its plugin, else its class's module."""
+        plugin = self.node_plugins.get(node.type_name)
+        if plugin is not None:
+            return f"node type '{node.type_name}', plugin '{plugin}'"
+        cls = type(node.behaviour)
+        return f"node type '{node.type_name}', class {cls.__module__}.{cls.__qualname__}"
+
+    def message(self, error: BaseException) -> tuple[str | None, str]:
+        """The failing node's path (None: outside the tree) and the run's one message."""
+        found = self.innermost(frame for frame, _ in traceback.walk_tb(error.__traceback__))
+        if found is None:
+            return None, f"{type(error).__name__}: {error}"
+        node, method = found
+        if isinstance(error, StatusError):
+            return node.path, f"{node.path}: {error} [{self.origin(node)}]"
+        return (
+            node.path,
+            f"{type(error).__name__} in {node.path}: {error} [{method}() of {self.origin(node)}]",
+        )
+
+    def retire_terminate(self, error: BaseException) -> bool:
+        """If `error` came out of a node's `terminate`, never call that one again (the
+        stop at the end of the run would only raise it a second time). True if so."""
+        found = self.innermost(frame for frame, _ in traceback.walk_tb(error.__traceback__))
+        if found is None or found[1] != "terminate":
+            return False
+        found[0].behaviour.terminate = _terminated_already
+        return True
+
+    def running_at(self, frame: FrameType | None) -> Culprit:
+        """What was running in `frame` (the interrupted one): a node and its method, or
+        the runner's own work."""
+        found = self.innermost(reversed(list(_outwards(frame))))
+        if found is None:
+            return outside_the_tree(frame)
+        node, method = found
+        return node.path, f"{node.path} [{method}() of {self.origin(node)}]"
 
 
-def _shut_down(run: Run, sensors: Sequence[Sensor], safe_stop_first: bool = True) -> list[str]:
+def _outwards(frame: FrameType | None) -> Iterator[FrameType]:
+    while frame is not None:
+        yield frame
+        frame = frame.f_back
+
+
+def _shut_down(
+    run: Run, sensors: Sequence[Sensor], faults: _NodeFaults, safe_stop_first: bool = True
+) -> list[str]:
     """Stop the tree, then the one safe stop, then close everything; never raises."""
     with _signals_ignored():
-        problems: list[str] = []
-        try:
-            if run.tree.root.status == Status.RUNNING:
-                run.tree.root.stop(Status.INVALID)
-        except Exception as error:
-            problems.append(f"stopping the tree raised {type(error).__name__}: {error}")
+        problems = _stop_tree(run.tree, faults)
         if safe_stop_first:
             problems += safe_stop(run.backend.devices)
         for sensor in sensors:
@@ -261,6 +342,26 @@ def _shut_down(run: Run, sensors: Sequence[Sensor], safe_stop_first: bool = True
         except Exception as error:
             problems.append(f"closing backend: {error}")
         return problems
+
+
+def _stop_tree(tree: BuiltTree, faults: _NodeFaults) -> list[str]:
+    """Stop the running nodes (their `terminate`). A node whose `terminate` raises is named
+    and not asked again, and the stop goes on to the nodes its raise skipped."""
+    problems: list[str] = []
+    for _ in range(len(tree.nodes) + 1):  # each raise takes one node out
+        try:
+            if tree.root.status == Status.RUNNING:
+                tree.root.stop(Status.INVALID)
+            break
+        except Exception as error:
+            problems.append(f"stopping the tree: {faults.message(error)[1]}")
+            if not faults.retire_terminate(error):
+                break
+    return problems
+
+
+def _terminated_already(new_status: Status) -> None:
+    """Stands in for the `terminate` of a node whose own raised during the stop."""
 
 
 def _raise_on_sigterm():

@@ -16,12 +16,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import pluggy
-import yaml
 
-from trrg_bt.errors import TreeError, TreeErrors, UsageError
+from trrg_bt.errors import TreeError, TreeErrors, UsageError, brief
 from trrg_bt.hooks.manager import DISABLE_ENV
 from trrg_bt.hooks.registries import DuplicateNameError, PluginError
 from trrg_bt.runtime.runner import EXIT_BAD_INPUT, EXIT_FAULT
+from trrg_bt.tree.yaml_source import parse_value
 
 if TYPE_CHECKING:
     from trrg_bt.runtime.launch import LaunchOptions
@@ -78,16 +78,26 @@ def _guarded(main: Callable[[Sequence[str] | None], int]) -> Callable[..., int]:
 
 
 def parse_set(items: Sequence[str]) -> dict[str, Any]:
-    """`key=value` pairs; values are read as YAML (numbers, lists, true/false)."""
+    """`key=value` pairs; values are read as YAML (numbers, lists, true/false), within the
+    limits of a tree file. Whether a value fits the parameters reading it is checked with
+    the tree."""
     values: dict[str, Any] = {}
     for item in items:
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
-            raise UsageError(f"--set expects key=value, got '{item}'")
-        try:
-            values[key.strip()] = yaml.safe_load(text) if text.strip() else ""
-        except yaml.YAMLError:
-            raise UsageError(f"--set {key}: cannot read value '{text}'") from None
+            raise UsageError(f"--set expects key=value, got {brief(item)}")
+        if not text.strip():
+            values[key.strip()] = ""
+            continue
+        value, errors = parse_value(text, f"--set {key.strip()}")
+        if errors:
+            first = errors[0]
+            where = first.location
+            column = "" if where is None else f" (column {where.col})" if where.line == 1 else ""
+            raise UsageError(
+                f"--set {key.strip()}: cannot read value {brief(text)}: {first.message}{column}"
+            )
+        values[key.strip()] = value
     return values
 
 
@@ -122,6 +132,10 @@ _seed = whole_number(0, "seeds are 0 or more, got {value}")
 
 def _existing_file(text: str) -> Path:
     path = Path(text)
+    if path.is_dir():
+        raise UsageError(f"'{text}' is a directory, not a tree file")
+    if path.is_symlink() and not path.exists():
+        raise UsageError(f"tree file '{text}' is a symlink to nothing (a loop or a lost target)")
     if not path.is_file():
         raise UsageError(f"tree file '{text}' not found")
     return path
@@ -213,11 +227,15 @@ def run_main(argv: Sequence[str] | None = None) -> int:
         except ValueError as error:
             raise UsageError(f"--record: {error}") from None
     header = _RunHeader(f"trrg-run {args.tree}, seed {args.seed}")
-    result = launch(options, [header, *observers], plugins)
+    result = launch(options, [header, *observers], plugins, warn=_warn)
     print(display.format_summary(result, header.run), flush=True)
     if args.record:
         print(f"recording written to {args.record}")
     return result.exit_code
+
+
+def _warn(message: str) -> None:
+    print(f"warning: {message}", file=sys.stderr, flush=True)
 
 
 class _RunHeader:
@@ -318,12 +336,28 @@ def calibrate_main(argv: Sequence[str] | None = None) -> int:
         prog="trrg-calibrate",
         description="Calibrate the roller sensors: camera (checkerboard views), reference"
         " (slow roll, nothing in contact), photometric (ball presses: colour-to-gradient"
-        " model and gel stiffness). Each stage reads the files of the ones before it.",
+        " model and gel stiffness). Each stage reads the files of the ones before it. On the"
+        " real hand (--backend hardware) a person at the hand is asked, on this terminal, to"
+        " present the checkerboard, clear the rollers and place the calibration ball.",
     )
     parser.add_argument("stage", choices=[*stages, "all"], help="what to calibrate")
     parser.add_argument("--backend", help="backend whose sensors to calibrate (default: sim)")
     parser.add_argument(
-        "--dir", type=Path, help="calibration root (default: $TRRG_BT_CALIBRATION_DIR or cache)"
+        "--dir",
+        type=Path,
+        help="calibration root (default: the hardware file's calibration.dir, else"
+        " $TRRG_BT_CALIBRATION_DIR or the cache)",
+    )
+    parser.add_argument(
+        "--hardware",
+        metavar="FILE",
+        help="the hand's hardware file, for --backend hardware (docs/hardware.md)",
+    )
+    parser.add_argument(
+        "--answers-on-stdin",
+        action="store_true",
+        help="(--backend hardware) stdin is not a terminal but the prompts are answered"
+        " on it (by a script that does what they ask)",
     )
     args = parser.parse_args(argv)
     plugins = load_plugins()
@@ -334,6 +368,9 @@ def calibrate_main(argv: Sequence[str] | None = None) -> int:
     backend_cls = plugins.backends[name]
     if backend_cls.tactile_sensor != "tactile":
         raise UsageError(f"backend '{name}' has no tactile cameras to calibrate")
+    chosen = stages if args.stage == "all" else (args.stage,)
+    if not backend_cls.uses_scenes:
+        return _calibrate_with_person(name, plugins, chosen, args)
     from trrg_bt.runtime.launch import scene_opener
     from trrg_bt.sensors.calibration.directory import CalibrationMissing
     from trrg_bt.sensors.calibration.procedures import ProcedureError
@@ -344,11 +381,71 @@ def calibrate_main(argv: Sequence[str] | None = None) -> int:
         ids = {f: probe.sensor_id(f) for f in ("A", "B")}
     finally:
         probe.close()
-    chosen = stages if args.stage == "all" else (args.stage,)
     try:
         dirs = calibrate(scene_opener(name, plugins), name, ids, chosen, args.dir)
     except (CalibrationMissing, ProcedureError) as error:
         raise UsageError(str(error)) from None
+    for finger, directory in dirs.items():
+        print(f"{finger}: {directory}")
+    return 0
+
+
+def _calibrate_with_person(name: str, plugins, chosen: tuple[str, ...], args) -> int:
+    """The stages on a backend of the real world: a person at the hand does what the
+    calibration scenes do (sensors/calibration/guided.py), asked on this terminal. Faults
+    and Ctrl-C end in the safe stop (exit 3)."""
+    from trrg_bt.errors import DriverFault, StartupError
+    from trrg_bt.runtime.launch import make_backend
+    from trrg_bt.runtime.safe_stop import safe_stop
+    from trrg_bt.sensors.calibration.directory import CalibrationMissing
+    from trrg_bt.sensors.calibration.guided import GuidedProcedures
+    from trrg_bt.sensors.calibration.procedures import ProcedureError
+    from trrg_bt.sensors.calibration.stages import check_inputs, run_stages
+    from trrg_bt.tools.terminal_person import TerminalPerson
+
+    if args.hardware is None:
+        raise UsageError(
+            f"calibrating on --backend {name} needs the hand's hardware file: --hardware FILE"
+            " (docs/hardware.md)"
+        )
+    hardware_file = Path(args.hardware)
+    if not hardware_file.is_file():
+        raise UsageError(f"hardware file '{args.hardware}' not found")
+    if not sys.stdin.isatty() and not args.answers_on_stdin:
+        raise UsageError(
+            "calibrating the real hand needs a person at it, answering on this terminal"
+            " (presenting the checkerboard, clearing the rollers, placing the calibration"
+            " ball), but stdin is not a terminal: run it in one, or give --answers-on-stdin"
+            " if a script answers the prompts"
+        )
+    backend = make_backend(plugins, name, None, 0, 100.0, hardware_file)
+    ids = {f: backend.sensor_id(f) for f in ("A", "B")}
+    root = args.dir or backend.calibration_root()
+    try:
+        check_inputs(name, ids, chosen, root)
+    except CalibrationMissing as error:
+        raise UsageError(str(error)) from None
+    measure = GuidedProcedures(backend, TerminalPerson())
+    try:
+        try:
+            measure.start(hand=chosen != ("camera",))  # a camera alone: nothing else powered
+        except StartupError as error:
+            print(f"FAULT (exit code {EXIT_FAULT})", file=sys.stderr)
+            print(f"  message:   start-up check failed: {error}", file=sys.stderr)
+            return EXIT_FAULT
+        try:
+            dirs = run_stages(measure, name, ids, chosen, root)
+        except (CalibrationMissing, ProcedureError) as error:
+            raise UsageError(str(error)) from None
+        except DriverFault as fault:
+            print(f"FAULT (exit code {EXIT_FAULT})", file=sys.stderr)
+            print(f"  message:   driver fault: {fault}", file=sys.stderr)
+            return EXIT_FAULT
+    finally:
+        measure.stop()
+        for problem in safe_stop(backend.devices) if measure.hand_live else []:
+            print(f"  safe stop: {problem}", file=sys.stderr)
+        backend.close()
     for finger, directory in dirs.items():
         print(f"{finger}: {directory}")
     return 0

@@ -7,7 +7,10 @@ with its 95 % Wilson score interval and the time to success over the successes.
 
 With more than one worker the runs go to processes started with "spawn", each loading
 the plugins itself; the parent checks the input and lets the sensors calibrate once
-before any worker starts, so workers never calibrate concurrently.
+before any worker starts, so workers never calibrate concurrently. A worker that dies
+(a segfault, an abort, killed, out of memory) is recorded as a broken trial for the seed
+it was running and replaced; Ctrl-C stops every worker's run in the safe stop and the
+report keeps the seeds that finished.
 """
 
 from __future__ import annotations
@@ -16,13 +19,17 @@ import dataclasses
 import json
 import math
 import multiprocessing
+import os
+import signal
 import statistics
 import sys
+import threading
+import time
 import traceback
+from collections import deque
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
+from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +50,7 @@ from trrg_bt.tools.cli import (
 Z_95 = 1.959963984540054  # standard normal quantile for a two-sided 95 % interval
 DEFAULT_TIMEOUT_S = 120.0  # run time; a trial that hangs must not stall the batch
 CRASH = "crash"  # the outcome of a trial whose process or scorer broke
+STOP_GRACE_S = 10.0  # how long stopped workers get for their safe stop before SIGKILL
 
 
 def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
@@ -132,6 +140,17 @@ class TrialsReport:
             "summary": asdict(self.summary()),
             "trials": [asdict(r) for r in self.results],
         }
+
+
+class TrialsInterrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM) stopped the trials; `report` holds the seeds that finished and
+    `stopped` counts the runs that were ended in the safe stop."""
+
+    def __init__(self, report: TrialsReport, planned: int, stopped: int):
+        super().__init__(f"interrupted after {len(report.results)} of {planned} seeds")
+        self.report = report
+        self.planned = planned
+        self.stopped = stopped
 
 
 @dataclass(frozen=True)
@@ -234,14 +253,21 @@ def run_trials_of(
     if on_start is not None:
         on_start(report)
     emit = _InOrder(seeds, on_result)
-    if workers == 1:
-        for job in jobs:
-            result = run_trial(job, plugins)
-            emit.add(result)
-            if result.outcome == "aborted":  # Ctrl-C or SIGTERM: stop the batch, not the run
-                raise KeyboardInterrupt(result.message)
-    else:
-        _run_pool(jobs, workers, emit)
+    stopped = _Count()
+    try:
+        if workers == 1:
+            for job in jobs:
+                result = run_trial(job, plugins)
+                if result.outcome == "aborted":  # Ctrl-C or SIGTERM: stop the batch
+                    stopped.add()
+                    raise KeyboardInterrupt(result.message)
+                emit.add(result)
+        else:
+            _run_pool(jobs, workers, emit, stopped)
+    except KeyboardInterrupt as interrupt:
+        emit.flush()
+        report.results = emit.results()
+        raise TrialsInterrupted(report, len(seeds), stopped.count) from interrupt
     report.results = emit.results()
     return report
 
@@ -302,7 +328,7 @@ def run_trial(job: TrialJob, plugins: Plugins | None = None) -> TrialResult:
             raise watch.error
         verdict = watch.scorer.verdict()
     except Exception as error:
-        problem = f"scorer raised {type(error).__name__}: {error}"
+        problem = f"scorer raised {_described(error)}"
         return TrialResult(
             **common, success=False, time_to_success_s=None, detail=problem, error=problem
         )
@@ -314,8 +340,14 @@ def run_trial(job: TrialJob, plugins: Plugins | None = None) -> TrialResult:
     )
 
 
+def _described(error: BaseException) -> str:
+    """`Type: message`; a MemoryError (which comes without one) says what it means."""
+    text = str(error) or ("out of memory" if isinstance(error, MemoryError) else "")
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
+
+
 def _crashed(seed: int, error: BaseException) -> TrialResult:
-    problem = f"{type(error).__name__}: {error}"
+    problem = _described(error)
     return TrialResult(seed, CRASH, False, None, f"trial broke: {problem}", error=problem)
 
 
@@ -355,35 +387,195 @@ class _ScoredRun:
             raise
 
 
-def _worker(job: TrialJob) -> TrialResult:
-    """A pool process's trial; bad input comes back as a plain UsageError (TreeErrors does
-    not survive pickling), anything else unexpected as a crashed trial."""
+class _Count:
+    """The runs stopped in the safe stop, counted where an interruption cannot lose it."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def add(self) -> None:
+        self.count += 1
+
+
+# --- worker processes ----------------------------------------------------------------
+def _serve(conn: Connection, parent_pid: int) -> None:
+    """A worker process: trials from the parent, one at a time, until told to stop.
+
+    Ctrl-C reaches the whole process group, so the worker leaves it to the parent, which
+    stops a run with SIGTERM (the runner's safe stop). A parent gone without a word
+    (killed) is noticed within a second and ends the worker the same way.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_end_with_parent, args=(parent_pid,), daemon=True).start()
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        try:
+            conn.send(_trial_reply(job))
+        except (BrokenPipeError, OSError):
+            return
+
+
+def _end_with_parent(parent_pid: int) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(0.5)
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _trial_reply(job: TrialJob) -> tuple[str, Any]:
+    """("result", TrialResult), or ("usage", message) for bad input (TreeErrors does not
+    survive pickling); anything unexpected is a crashed trial."""
     try:
-        return run_trial(job)
+        return "result", run_trial(job)
     except TreeErrors as errors:
-        raise UsageError("\n".join(str(e) for e in errors.errors)) from None
-    except UsageError:
-        raise
+        return "usage", "\n".join(str(e) for e in errors.errors)
+    except UsageError as error:
+        return "usage", str(error)
     except Exception as error:
         result = _crashed(job.options.seed, error)
         result.message = traceback.format_exc(limit=5)
-        return result
+        return "result", result
 
 
-def _run_pool(jobs: list[TrialJob], workers: int, emit: _InOrder) -> None:
+def _died(seed: int, exitcode: int | None) -> TrialResult:
+    """The trial of a worker process that ended without replying."""
+    if exitcode is not None and exitcode < 0:
+        signum = -exitcode
+        how = f"was killed by {signal.Signals(signum).name} ({signal.strsignal(signum)})"
+        if signum == signal.SIGKILL:
+            how += ": out of memory (the kernel's OOM killer) or kill -9"
+    else:
+        how = f"exited with code {exitcode}"
+    problem = f"the worker process running it {how}"
+    return TrialResult(seed, CRASH, False, None, f"trial broke: {problem}", error=problem)
+
+
+class _Worker:
+    """One worker process and the trial it is running (None: idle)."""
+
+    def __init__(self, context: Any):
+        self.conn, child_end = context.Pipe()
+        self.process = context.Process(
+            target=_serve, args=(child_end, os.getpid()), name="trrg-trials worker", daemon=True
+        )
+        self.process.start()
+        child_end.close()
+        self.job: TrialJob | None = None
+
+    def give(self, job: TrialJob) -> bool:
+        """Send `job`; False if the process is gone (the job did not start)."""
+        try:
+            self.conn.send(job)
+        except (BrokenPipeError, OSError):
+            return False
+        self.job = job
+        return True
+
+    def close(self) -> None:
+        """Free the pipe and the process handle of a worker that has ended."""
+        self.conn.close()
+        self.process.close()
+
+    def reply(self) -> tuple[str, Any] | None:
+        """The worker's reply if one has come, None if it has not; EOFError if it died."""
+        if not self.conn.poll():
+            return None
+        return self.conn.recv()
+
+
+def _run_pool(jobs: list[TrialJob], workers: int, emit: _InOrder, stopped: _Count) -> None:
+    """Run `jobs` on `workers` processes; a process that dies costs only its own trial."""
     context = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    waiting = deque(jobs)
+    pool: list[_Worker] = []
+    restore_sigterm = _sigterm_interrupts()
     try:
-        futures = {pool.submit(_worker, job): job for job in jobs}
-        for future in as_completed(futures):
+        pool = [_Worker(context) for _ in range(workers)]
+        while waiting or any(w.job is not None for w in pool):
+            for worker in pool:
+                if worker.job is None and waiting and worker.give(waiting[0]):
+                    waiting.popleft()  # (a worker dead before it took the job is replaced below)
+            busy = [w for w in pool if w.job is not None]
+            wait([w.conn for w in busy] + [w.process.sentinel for w in pool])
+            for worker in list(pool):
+                try:
+                    reply = worker.reply()
+                except (EOFError, OSError):
+                    reply = None
+                if reply is not None:
+                    worker.job, (kind, payload) = None, reply
+                    if kind == "usage":
+                        raise UsageError(payload)
+                    emit.add(payload)
+                elif not worker.process.is_alive():
+                    worker.process.join()
+                    if worker.job is not None:
+                        emit.add(_died(worker.job.options.seed, worker.process.exitcode))
+                    worker.close()
+                    pool.remove(worker)
+                    if waiting:
+                        pool.append(_Worker(context))
+    finally:
+        stopped.count += _stop_workers(pool, emit)
+        restore_sigterm()
+
+
+def _stop_workers(pool: list[_Worker], emit: _InOrder) -> int:
+    """End every worker: each is told to go, and running ones get SIGTERM first (their run
+    ends in the safe stop); a trial that finished meanwhile is kept. After STOP_GRACE_S the
+    rest are killed. Ctrl-C is held off meanwhile. Returns the runs stopped."""
+    held = _hold_ctrl_c()
+    stopped = 0
+    try:
+        for worker in pool:
+            if worker.job is not None and worker.process.is_alive():
+                worker.process.terminate()
             try:
-                emit.add(future.result())
-            except BrokenProcessPool as error:
-                emit.add(_crashed(futures[future].options.seed, error))
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown()
+                worker.conn.send(None)  # read once the stopped run has replied
+            except (BrokenPipeError, OSError):
+                pass
+        deadline = time.monotonic() + STOP_GRACE_S
+        for worker in pool:
+            worker.process.join(max(0.0, deadline - time.monotonic()))
+            if worker.process.is_alive():
+                worker.process.kill()
+                worker.process.join()
+            if worker.job is not None:
+                try:
+                    reply = worker.reply()
+                except (EOFError, OSError):
+                    reply = None
+                if reply is not None and reply[0] == "result" and reply[1].outcome != "aborted":
+                    emit.add(reply[1])
+                else:
+                    stopped += 1
+            worker.close()
+    finally:
+        held()
+    return stopped
+
+
+def _sigterm_interrupts() -> Callable[[], None]:
+    """SIGTERM stops the trials as Ctrl-C does (main thread only); returns the undo."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt("terminated (SIGTERM)")
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    return lambda: signal.signal(signal.SIGTERM, previous)
+
+
+def _hold_ctrl_c() -> Callable[[], None]:
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return lambda: signal.signal(signal.SIGINT, previous)
 
 
 class _InOrder:
@@ -401,6 +593,14 @@ class _InOrder:
             if self.on_result is not None:
                 self.on_result(self.done[self.order[self.next]])
             self.next += 1
+
+    def flush(self) -> None:
+        """Hand on the results still held back behind a seed that will not come."""
+        if self.on_result is not None:
+            for seed in self.order[self.next :]:
+                if seed in self.done:
+                    self.on_result(self.done[seed])
+        self.next = len(self.order)
 
     def results(self) -> list[TrialResult]:
         return [self.done[seed] for seed in self.order if seed in self.done]
@@ -492,14 +692,27 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         )
         print(TABLE_HEADER, flush=True)
 
-    report = run_trials_of(
-        options,
-        seeds,
-        scorer=args.scorer,
-        workers=workers,
-        on_start=start,
-        on_result=lambda result: print(format_result(result), flush=True),
-    )
+    try:
+        report = run_trials_of(
+            options,
+            seeds,
+            scorer=args.scorer,
+            workers=workers,
+            on_start=start,
+            on_result=lambda result: print(format_result(result), flush=True),
+        )
+    except TrialsInterrupted as interrupted:
+        report = interrupted.report
+        print(
+            f"interrupted: {len(report.results)} of {interrupted.planned} seeds done,"
+            f" {interrupted.stopped} run{'s' if interrupted.stopped != 1 else ''} in progress"
+            " stopped in the safe stop"
+        )
+        if report.results:
+            for line in format_summary(report.summary()):
+                print(line)
+        sys.stdout.flush()
+        return EXIT_FAULT
     summary = report.summary()
     for line in format_summary(summary):
         print(line)

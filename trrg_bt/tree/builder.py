@@ -18,6 +18,7 @@ from trrg_bt.tree.blackboard import Ref
 from trrg_bt.tree.loader import Catalogue, Document, KeyRef, NodeSpec, absolute_key
 from trrg_bt.tree.node import Action
 from trrg_bt.tree.params import ParamValueError, coerce
+from trrg_bt.tree.yaml_source import collector_paused
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,8 @@ def build(
     builder.initial.update(document.blackboard)
     root_spec = document.trees[document.main].root
     scope = Scope("/")
-    root = builder.node(root_spec, scope, root_spec.path, depth=0)
+    with collector_paused():  # as loading: else the cost per node grows with the tree
+        root = builder.node(root_spec, scope, root_spec.path, depth=0)
     builder.set_overrides(overrides or {})
     builder.check_bound_values()
     builder.check_unwritten_keys(scope.absolute)

@@ -7,17 +7,19 @@ node path, so a tree that loads is a tree whose structure and parameters are rig
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping
+from collections import Counter, deque
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from trrg_bt.errors import Location, TreeError, TreeErrors, did_you_mean
+from trrg_bt.errors import Location, TreeError, TreeErrors, brief, did_you_mean
 from trrg_bt.tree.blackboard import looks_like_ref, ref_name
 from trrg_bt.tree.control import ControlType, control_types
+from trrg_bt.tree.limits import LIMITS, Limits
 from trrg_bt.tree.params import ParamSpec, ParamValueError, coerce
 from trrg_bt.tree.units import spelled_unit, strip_unit
-from trrg_bt.tree.yaml_source import Located, parse
+from trrg_bt.tree.yaml_source import Located, ValueBudget, collector_paused, parse, read_file
 
 FORMAT_VERSION = 1
 TOP_LEVEL_KEYS = (
@@ -92,35 +94,60 @@ class Catalogue:
         return sorted({*self.leaves, *self.controls, "subtree"})
 
 
-def load(path: str | Path, catalogue: Catalogue) -> Document:
+def load(path: str | Path, catalogue: Catalogue, limits: Limits = LIMITS) -> Document:
     """Load and validate the tree file at `path` and everything it imports.
 
     Raises:
-        TreeErrors: every problem found, in file order.
+        TreeErrors: every problem found, in file order (at most `limits.errors`).
     """
-    return _Loader(catalogue).load_root(Path(path))
+    return _Loader(catalogue, limits).load_root(Path(path))
 
 
-def load_text(text: str, catalogue: Catalogue, file: str = "<string>") -> Document:
+def load_text(
+    text: str, catalogue: Catalogue, file: str = "<string>", limits: Limits = LIMITS
+) -> Document:
     """Like `load`, for YAML given as text; imports resolve from the current directory."""
-    return _Loader(catalogue).load_root(Path(file), text=text)
+    return _Loader(catalogue, limits).load_root(Path(file), text=text)
+
+
+class _Stop(Exception):
+    """The load stops at a limit: too many problems, or too many nodes (already said)."""
 
 
 class _Loader:
-    def __init__(self, catalogue: Catalogue):
+    def __init__(self, catalogue: Catalogue, limits: Limits = LIMITS):
         self.catalogue = catalogue
+        self.limits = limits
+        self.budget = ValueBudget(limits.values)  # shared by the root file and its imports
         self.errors: list[TreeError] = []
         self.trees: dict[str, TreeDef] = {}
         self.declared: dict[str, Location] = {}  # every tree id, valid or not
         self.loaded_files: set[Path] = set()
+        self._declarations: dict[int, tuple[dict[str, ParamSpec], set[str]]] = {}
+        self.nodes_read = 0  # in every tree of every file, against limits.tree_nodes
 
     def error(self, loc: Location | None, message: str, path: str | None = None) -> None:
         self.errors.append(TreeError(loc, message, path))
+        self._check_error_count()
+
+    def _check_error_count(self) -> None:
+        if len(self.errors) >= self.limits.errors:
+            note = f"stopped after {len(self.errors)} problems: fix these and load again"
+            self.errors.append(TreeError(None, note))
+            raise _Stop
 
     # --- files and imports -----------------------------------------------------------
     def load_root(self, path: Path, text: str | None = None) -> Document:
+        try:
+            with collector_paused():
+                return self._load_root(path, text)
+        except _Stop:
+            raise TreeErrors(self.errors) from None
+
+    def _load_root(self, path: Path, text: str | None) -> Document:
         doc = self._load_file(path, chain=[], text=text)
         settings: dict[str, Any] = {}
+        main_id: str | None = None
         if doc is not None:
             main_loc = doc.key_locs.get("main", doc.loc)
             main = doc.value.get("main")
@@ -131,8 +158,10 @@ class _Loader:
             elif main.value not in self.declared:
                 hint = did_you_mean(main.value, self.declared)
                 self.error(main.loc, f"main tree '{main.value}' is not defined{hint}")
+            else:
+                main_id = main.value
             settings = self._run_settings(doc.value)  # before the check: they add errors
-        self._check_subtrees()
+        self._check_subtrees(main_id)
         if self.errors:
             raise TreeErrors(self.errors)
         assert doc is not None
@@ -150,17 +179,19 @@ class _Loader:
         }
 
     def _load_file(self, path: Path, chain: list[Path], text: str | None = None):
-        resolved = path.resolve()
+        resolved = _real_path(path)
         if text is None:
-            try:
-                text = path.read_text(encoding="utf-8")
-            except OSError as error:
-                reason = error.strerror or str(error)
-                self.error(None, f"{path}: cannot read tree file: {reason}")
+            text, errors = read_file(path, "tree file", self.limits)
+            if text is None:
+                self.errors += errors
+                self._check_error_count()
                 return None
-        self.loaded_files.add(resolved)
-        doc, errors = parse(text, str(path))
+        self.loaded_files.add(resolved or path)
+        doc, errors = parse(text, str(path), self.limits, self.budget)
         self.errors += errors
+        if len(errors) > self.limits.errors:
+            raise _Stop  # the reader stopped at the limit, and said so
+        self._check_error_count()
         if doc is None:
             return None
         if not doc.is_map:
@@ -177,9 +208,10 @@ class _Loader:
         elif version.value != FORMAT_VERSION:
             self.error(
                 version.loc,
-                f"unsupported format version {version.value!r}; this is version {FORMAT_VERSION}",
+                f"unsupported format version {brief(version.value)};"
+                f" this is version {FORMAT_VERSION}",
             )
-        self._load_imports(path, values.get("imports"), chain + [resolved])
+        self._load_imports(path, values.get("imports"), [*chain, resolved or path])
         trees = values.get("trees")
         if trees is None:
             self.error(doc.loc, "missing 'trees': a mapping of tree id to root node")
@@ -200,15 +232,32 @@ class _Loader:
             if not isinstance(item.value, str):
                 self.error(item.loc, "an import is a path to a tree file")
                 continue
-            target = (path.parent / item.value).resolve()
+            target = _real_path(path.parent / item.value)
+            if target is None:
+                self.error(
+                    item.loc, f"imported file '{item.value}' cannot be found (a symlink loop?)"
+                )
+                continue
             if target in chain:
                 cycle = " -> ".join(p.name for p in [*chain[chain.index(target) :], target])
                 self.error(item.loc, f"import cycle: {cycle}")
                 continue
             if target in self.loaded_files:
                 continue
+            if target.is_dir():
+                self.error(item.loc, f"imported file '{item.value}' is a directory ({target})")
+                continue
+            if target.exists() and not target.is_file():
+                self.error(item.loc, f"imported file '{item.value}' is not a regular file")
+                continue
             if not target.is_file():
                 self.error(item.loc, f"imported file '{item.value}' not found (looked at {target})")
+                continue
+            if len(chain) >= self.limits.import_depth:
+                self.error(
+                    item.loc,
+                    f"imports nested more than {self.limits.import_depth} files deep",
+                )
                 continue
             self._load_file(target, chain)
 
@@ -228,6 +277,14 @@ class _Loader:
 
     def _node(self, item: Located, parent_path: str, name: str | None = None) -> NodeSpec | None:
         """Validate one node: a one-key mapping `{type: body}` or a bare type name."""
+        self.nodes_read += 1
+        if self.nodes_read > self.limits.tree_nodes:
+            message = (
+                f"the trees hold more than {self.limits.tree_nodes:,} nodes, the limit that"
+                " keeps loading bounded"
+            )
+            self.errors.append(TreeError(item.loc, message, parent_path or None))
+            raise _Stop
         if isinstance(item.value, str):
             type_name, body, type_loc = item.value, Located(None, item.loc), item.loc
         elif item.is_map and len(item.value) == 1:
@@ -253,7 +310,8 @@ class _Loader:
         if not body.is_map:
             self.error(
                 body.loc,
-                f"the body of '{type_name}' must be a mapping of parameters, got {body.plain()!r}",
+                f"the body of '{type_name}' must be a mapping of parameters,"
+                f" got {brief(body.plain())}",
                 provisional,
             )
             return None
@@ -262,7 +320,8 @@ class _Loader:
             if not isinstance(custom.value, str) or not NAME.match(custom.value):
                 self.error(
                     custom.loc,
-                    f"a node name is a plain name (letters, digits, _ or -): {custom.plain()!r}",
+                    "a node name is a plain name (letters, digits, _ or -):"
+                    f" {brief(custom.plain())}",
                     parent_path or None,
                 )
             elif name is None:
@@ -282,8 +341,7 @@ class _Loader:
         return None
 
     def _leaf(self, cls: type, body: Located, loc: Location, path: str, name: str) -> NodeSpec:
-        specs = {s.name: s for s in cls.param_specs()}
-        ports = {p.name for p in (*cls.inputs, *cls.outputs)}
+        specs, ports = self._declaration(cls)
         node = NodeSpec(cls.type_name, "action", name, path, loc)
         for key, value in body.value.items():
             key_loc = body.key_locs[key]
@@ -306,7 +364,7 @@ class _Loader:
     def _control(
         self, control: ControlType, body: Located, loc: Location, path: str, name: str
     ) -> NodeSpec:
-        specs = {s.name: s for s in control.param_specs()}
+        specs, _ = self._declaration(control)
         node = NodeSpec(control.type_name, control.kind, name, path, loc)
         structural = "children" if control.kind == "composite" else "child"
         for key, value in body.value.items():
@@ -342,9 +400,9 @@ class _Loader:
         self._check_together(control.Params, node.params, loc, path, control.type_name)
         node.children = self._children(body, structural, loc, path, control)
         if control.type_name == "parallel":
-            names = [child.name for child in node.children]
-            chosen = list(node.params.get("selected", ()))
-            for twice in sorted({n for n in chosen if chosen.count(n) > 1}):
+            names = {child.name for child in node.children}
+            chosen = Counter(node.params.get("selected", ()))
+            for twice in sorted(n for n, count in chosen.items() if count > 1):
                 self.error(
                     body.key_locs.get("selected", loc), f"'selected' names '{twice}' twice", path
                 )
@@ -389,6 +447,15 @@ class _Loader:
                 children.append(child)
         return children
 
+    def _declaration(self, node_type: Any) -> tuple[dict[str, ParamSpec], set[str]]:
+        """A node type's parameters by name and its port names, worked out once per type."""
+        known = self._declarations.get(id(node_type))  # the catalogue keeps each type alive
+        if known is None:
+            specs = {s.name: s for s in node_type.param_specs()}
+            declared = (*getattr(node_type, "inputs", ()), *getattr(node_type, "outputs", ()))
+            known = self._declarations[id(node_type)] = (specs, {p.name for p in declared})
+        return known
+
     def _sibling_names(self, items: list[Located], path: str) -> list[str | None]:
         """Unique names for siblings: explicit `name:`s as given (twice is an error), the
         rest their type or subtree id, numbered `_2`, `_3`... past names already taken."""
@@ -405,15 +472,18 @@ class _Loader:
                     )
                 explicit.setdefault(name, item.loc)
         taken = set(explicit)
+        last_number: dict[str, int] = {}  # per default name: the numbers below are all taken
         names: list[str | None] = []
         for name, given in wanted:
             if name is None or given:
                 names.append(name)
                 continue
-            unique, count = name, 1
+            count = last_number.get(name, 1)
+            unique = name if count == 1 else f"{name}_{count}"
             while unique in taken:
                 count += 1
                 unique = f"{name}_{count}"
+            last_number[name] = count
             taken.add(unique)
             names.append(unique)
         return names
@@ -463,6 +533,8 @@ class _Loader:
 
     # --- values ----------------------------------------------------------------------
     def _param(self, spec: ParamSpec, value: Located, path: str) -> Any:
+        if not value.readable:
+            return _INVALID  # reported where it was read
         if looks_like_ref(value.value):
             ref = self._ref(value, path, f"'{spec.name}'")
             return ref if ref is not None else _INVALID
@@ -474,11 +546,13 @@ class _Loader:
 
     def _ref(self, value: Located, path: str, what: str) -> KeyRef | None:
         key = ref_name(value.value)
+        if key is None and not value.readable:
+            return None  # reported where it was read
         if key is None:
             self.error(
                 value.loc,
                 f"{what} must be a blackboard key in braces like '{{key}}' or '{{/abs/key}}',"
-                f" got {value.value!r}",
+                f" got {brief(value.plain())}",
                 path,
             )
             return None
@@ -534,6 +608,8 @@ class _Loader:
             pass  # a missing or unknown parameter, already reported
         except ValueError as error:
             self.error(loc, f"'{type_name}': {error}", path)
+        except ArithmeticError as error:  # a check's arithmetic on extreme values
+            self.error(loc, f"'{type_name}': the parameters cannot be checked: {error}", path)
 
     def _optional_str(self, values: dict[str, Located], key: str) -> str | None:
         item = values.get(key)
@@ -553,35 +629,74 @@ class _Loader:
         return {absolute_key(k): v.plain() for k, v in item.value.items()}
 
     # --- whole-document checks -------------------------------------------------------
-    def _check_subtrees(self) -> None:
-        for tree in self.trees.values():
+    def _check_subtrees(self, main: str | None) -> None:
+        """Subtree ids and ports; cycles; and the main tree's size with its subtrees
+        expanded, which can grow as the power of the nesting (a tree using another twice,
+        which uses another twice...): checked before anything is built."""
+        uses: dict[str, list[str]] = {}  # tree id -> the tree ids it uses, once each
+        free_by_tree: dict[str, set[str]] = {}
+        for tree_id, tree in self.trees.items():
+            used: dict[str, None] = {}
             for node in _walk(tree.root):
-                if node.kind != "subtree":
+                if node.kind != "subtree" or node.subtree_id is None:
                     continue
                 if node.subtree_id not in self.trees:
                     if node.subtree_id not in self.declared:  # else its own errors say why
-                        hint = did_you_mean(node.subtree_id or "", self.declared)
+                        hint = did_you_mean(node.subtree_id, self.declared)
                         self.error(
                             node.loc,
                             f"subtree id '{node.subtree_id}' is not defined{hint}",
                             node.path,
                         )
                     continue
-                free = free_keys(self.trees, node.subtree_id, self.catalogue)
+                used[node.subtree_id] = None
+                free = free_by_tree.get(node.subtree_id)
+                if free is None:
+                    free = free_by_tree[node.subtree_id] = free_keys(
+                        self.trees, node.subtree_id, self.catalogue
+                    )
                 for port in node.subtree_ports:
                     if port not in free:
                         hint = did_you_mean(port, free)
-                        used = ", ".join(sorted(free)) or "none"
+                        used_keys = ", ".join(sorted(free)) or "none"
                         self.error(
                             node.loc,
                             f"subtree '{node.subtree_id}' uses no key '{port}'{hint};"
-                            f" its keys: {used}",
+                            f" its keys: {used_keys}",
                             node.path,
                         )
+            uses[tree_id] = list(used)
+        on_cycles = _trees_on_cycles(uses)
         for tree_id in self.trees:
-            cycle = _subtree_cycle(self.trees, tree_id, [])
-            if cycle and cycle[0] == tree_id:
+            if tree_id in on_cycles:
+                cycle = _shortest_cycle(uses, tree_id, on_cycles[tree_id])
+                if len(cycle) > 12:  # the ends say where it starts and closes
+                    cycle = [*cycle[:6], f"({len(cycle) - 10:,} more)", *cycle[-4:]]
                 self.error(self.trees[tree_id].loc, "subtree cycle: " + " -> ".join(cycle), tree_id)
+        if main in self.trees and not on_cycles:
+            self._check_expanded_size(main, uses)
+
+    def _check_expanded_size(self, main: str, uses: dict[str, list[str]]) -> None:
+        nodes_cap = self.limits.tree_nodes + 1  # past the limit the exact count is moot
+        measured: dict[str, tuple[int, int]] = {}
+        for tree_id in _used_first(uses, main):
+            measured[tree_id] = _measure(self.trees[tree_id].root, measured, nodes_cap)
+        nodes, depth = measured[main]
+        loc = self.trees[main].loc
+        if nodes > self.limits.tree_nodes:
+            self.error(
+                loc,
+                f"tree '{main}' has more than {self.limits.tree_nodes:,} nodes with its"
+                " subtrees expanded, the limit that keeps building and running it bounded",
+                main,
+            )
+        if depth > self.limits.tree_depth:
+            self.error(
+                loc,
+                f"tree '{main}' nests {depth} levels deep with its subtrees expanded (a"
+                f" subtree use counts as a level); the limit is {self.limits.tree_depth}",
+                main,
+            )
 
 
 _INVALID = object()
@@ -592,10 +707,21 @@ def absolute_key(key: str) -> str:
     return key if key.startswith("/") else "/" + key
 
 
-def _walk(node: NodeSpec):
-    yield node
-    for child in node.children:
-        yield from _walk(child)
+def _walk(root: NodeSpec) -> Iterator[NodeSpec]:
+    """Every node of a tree, in pre-order."""
+    pending = [root]
+    while pending:
+        node = pending.pop()
+        yield node
+        pending.extend(reversed(node.children))
+
+
+def _real_path(path: Path) -> Path | None:
+    """`path` with every symlink resolved, or None when it cannot be (a symlink loop)."""
+    try:
+        return path.resolve()
+    except (OSError, RuntimeError, ValueError):  # RuntimeError: Python < 3.13's loop error
+        return None
 
 
 def free_keys(trees: dict[str, TreeDef], tree_id: str, catalogue: Catalogue) -> set[str]:
@@ -620,14 +746,96 @@ def free_keys(trees: dict[str, TreeDef], tree_id: str, catalogue: Catalogue) -> 
     return {k for k in keys if not k.startswith("/")}
 
 
-def _subtree_cycle(trees: dict[str, TreeDef], tree_id: str, chain: list[str]) -> list[str]:
-    if tree_id in chain:
-        return chain[chain.index(tree_id) :] + [tree_id]
-    if tree_id not in trees:
-        return []
-    for node in _walk(trees[tree_id].root):
-        if node.kind == "subtree" and node.subtree_id:
-            cycle = _subtree_cycle(trees, node.subtree_id, chain + [tree_id])
-            if cycle:
-                return cycle
-    return []
+def _trees_on_cycles(uses: dict[str, list[str]]) -> dict[str, set[str]]:
+    """Each tree id on a cycle of subtree uses, with the ids of its strongly connected
+    component (Tarjan's algorithm, on an explicit stack: a chain of thousands of trees
+    must not exhaust Python's)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    on_cycles: dict[str, set[str]] = {}
+    for start in uses:
+        if start in index:
+            continue
+        index[start] = low[start] = len(index)
+        stack.append(start)
+        on_stack.add(start)
+        work = [(start, iter(uses[start]))]
+        while work:
+            tree_id, used = work[-1]
+            for other in used:
+                if other not in index:
+                    index[other] = low[other] = len(index)
+                    stack.append(other)
+                    on_stack.add(other)
+                    work.append((other, iter(uses[other])))
+                    break
+                if other in on_stack:
+                    low[tree_id] = min(low[tree_id], index[other])
+            else:
+                work.pop()
+                if work:
+                    parent = work[-1][0]
+                    low[parent] = min(low[parent], low[tree_id])
+                if low[tree_id] == index[tree_id]:
+                    component: set[str] = set()
+                    member = None
+                    while member != tree_id:
+                        member = stack.pop()
+                        on_stack.discard(member)
+                        component.add(member)
+                    if len(component) > 1 or tree_id in uses[tree_id]:
+                        on_cycles.update(dict.fromkeys(component, component))
+    return on_cycles
+
+
+def _shortest_cycle(uses: dict[str, list[str]], start: str, component: set[str]) -> list[str]:
+    """The shortest chain of subtree uses from `start` back to itself, inside its component."""
+    came_from: dict[str, str] = {}
+    queue = deque([start])
+    while queue:
+        tree_id = queue.popleft()
+        for other in uses[tree_id]:
+            if other == start:
+                chain = [tree_id]
+                while chain[-1] != start:
+                    chain.append(came_from[chain[-1]])
+                return [*reversed(chain), start]
+            if other in component and other not in came_from:
+                came_from[other] = tree_id
+                queue.append(other)
+    return [start, start]  # not reached: every member of a component is on a cycle
+
+
+def _used_first(uses: dict[str, list[str]], main: str) -> list[str]:
+    """The tree ids `main` reaches through subtrees (itself last), each after those it uses."""
+    order: list[str] = []
+    seen = {main}
+    work = [(main, iter(uses[main]))]
+    while work:
+        tree_id, used = work[-1]
+        for other in used:
+            if other not in seen:
+                seen.add(other)
+                work.append((other, iter(uses[other])))
+                break
+        else:
+            work.pop()
+            order.append(tree_id)
+    return order
+
+
+def _measure(node: NodeSpec, measured: dict[str, tuple[int, int]], cap: int) -> tuple[int, int]:
+    """(nodes, levels) of a tree's node with its subtrees expanded, `measured` holding the
+    trees it uses; the count stops growing at `cap`. A subtree use builds no node of its
+    own but is a level of the builder's recursion."""
+    if node.kind == "subtree":
+        nodes, depth = measured.get(node.subtree_id or "", (0, 0))
+        return nodes, depth + 1
+    nodes, depth = 1, 0
+    for child in node.children:
+        child_nodes, child_depth = _measure(child, measured, cap)
+        nodes = min(nodes + child_nodes, cap)
+        depth = max(depth, child_depth)
+    return nodes, depth + 1

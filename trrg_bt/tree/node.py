@@ -8,6 +8,7 @@ with `trrg_bt.tree.params.param`, and the blackboard `inputs`/`outputs` it uses.
 from __future__ import annotations
 
 import dataclasses
+import reprlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -38,7 +39,9 @@ class NoParams:
     """For node types without parameters."""
 
 
-_STATUSES = frozenset(Status)
+class StatusError(TypeError):
+    """A node's update() returned something that is not a Status: what the node did is
+    unknown, so the run cannot go on (the runner ends it in the safe stop)."""
 
 
 class RuntimeParamError(RuntimeError):
@@ -93,6 +96,11 @@ class Action(py_trees.behaviour.Behaviour):
         """Parameters read from blackboard keys when the node starts, by name."""
         return dict(self._bound)
 
+    @property
+    def literal_params(self) -> dict[str, Any]:
+        """Parameters given as values (checked), by name; the rest take their defaults."""
+        return dict(self._literals)
+
     @classmethod
     def param_specs(cls) -> tuple[ParamSpec, ...]:
         return param_specs(cls.Params)
@@ -138,9 +146,11 @@ class Action(py_trees.behaviour.Behaviour):
         if self.status != Status.RUNNING:
             self.initialise()
         new_status = self.update()
-        if new_status not in _STATUSES:
-            self.logger.error(f"{self.path}: update() returned {new_status!r}, not a Status")
-            new_status = Status.INVALID
+        if not isinstance(new_status, Status):
+            shown = reprlib.repr(new_status)  # a few dozen characters, whatever it is
+            raise StatusError(
+                f"update() returned {shown} ({type(new_status).__name__}), not a Status"
+            )
         if new_status != Status.RUNNING:
             self.stop(new_status)
         self.status = new_status

@@ -10,9 +10,11 @@ import dataclasses
 import math
 import types
 import typing
+import weakref
 from dataclasses import dataclass
 from typing import Any
 
+from trrg_bt.errors import brief
 from trrg_bt.tree.units import UnitError, parse_quantity, unit_of
 
 REQUIRED: Any = dataclasses.MISSING
@@ -52,6 +54,7 @@ class ParamSpec:
     range: tuple[float | None, float | None] | None = None
     choices: tuple[Any, ...] | None = None
     length: int | None = None  # for fixed-length vectors
+    item_kind: str | None = None  # for lists declared `tuple[float, ...]` and the like
 
     @property
     def unit(self) -> str | None:
@@ -90,12 +93,30 @@ def _kind_of(annotation: Any) -> tuple[str, bool, int | None]:
     raise TypeError(f"unsupported parameter type {annotation!r}")
 
 
+# Per declaration class: resolving type hints costs ~70 us, and loading asks for the same
+# few classes' specs once per node. Weak keys let classes made in tests go.
+_SPECS: weakref.WeakKeyDictionary[type, tuple[ParamSpec, ...]] = weakref.WeakKeyDictionary()
+_HINTS: weakref.WeakKeyDictionary[type, dict[str, Any]] = weakref.WeakKeyDictionary()
+
+
 def param_specs(params_cls: type) -> tuple[ParamSpec, ...]:
     """The ParamSpecs of a frozen dataclass of parameters, in declaration order."""
-    if not dataclasses.is_dataclass(params_cls):
-        raise TypeError(f"{params_cls!r} is not a dataclass")
-    hints = typing.get_type_hints(params_cls)
-    return tuple(field_spec(f, hints[f.name]) for f in dataclasses.fields(params_cls))
+    specs = _SPECS.get(params_cls)
+    if specs is None:
+        if not dataclasses.is_dataclass(params_cls):
+            raise TypeError(f"{params_cls!r} is not a dataclass")
+        hints = type_hints(params_cls)
+        specs = tuple(field_spec(f, hints[f.name]) for f in dataclasses.fields(params_cls))
+        _SPECS[params_cls] = specs
+    return specs
+
+
+def type_hints(cls: type) -> dict[str, Any]:
+    """`typing.get_type_hints(cls)`, resolved once per class (do not change the result)."""
+    hints = _HINTS.get(cls)
+    if hints is None:
+        hints = _HINTS[cls] = typing.get_type_hints(cls)
+    return hints
 
 
 def field_spec(f: dataclasses.Field, hint: Any) -> ParamSpec:
@@ -119,7 +140,16 @@ def field_spec(f: dataclasses.Field, hint: Any) -> ParamSpec:
         range=f.metadata.get("range"),
         choices=choices,
         length=length,
+        item_kind=_item_kind(hint) if kind == "list" else None,
     )
+
+
+def _item_kind(hint: Any) -> str | None:
+    """The kind of a list's items (`tuple[float, ...]` -> 'float'), None if unchecked."""
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        hint = next(a for a in typing.get_args(hint) if a is not type(None))
+    item = typing.get_args(hint)[0]
+    return item.__name__ if item in (float, int, bool, str) else None
 
 
 class ParamValueError(ValueError):
@@ -139,47 +169,67 @@ def coerce(spec: ParamSpec, value: Any) -> Any:
     if spec.kind in ("float", "int"):
         result = _number(spec, value)
     elif spec.kind == "bool":
-        if not isinstance(value, bool):
-            raise ParamValueError(f"'{spec.name}' expects true or false, got {value!r}")
-        result = value
+        result = _flag(spec, value)
     elif spec.kind == "str":
-        if not isinstance(value, str):
-            raise ParamValueError(f"'{spec.name}' expects a string, got {value!r}")
-        result = value
+        result = _text(spec, value)
     elif spec.kind == "vector":
         if not isinstance(value, (list, tuple)) or len(value) != spec.length:
             raise ParamValueError(
-                f"'{spec.name}' expects a list of {spec.length} numbers, got {value!r}"
+                f"'{spec.name}' expects a list of {spec.length} numbers, got {brief(value)}"
             )
         result = tuple(_number(spec, v) for v in value)
     else:  # list
         if not isinstance(value, (list, tuple)):
-            raise ParamValueError(f"'{spec.name}' expects a list, got {value!r}")
-        result = tuple(value)
+            raise ParamValueError(f"'{spec.name}' expects a list, got {brief(value)}")
+        item = _ITEM_CHECKS.get(spec.item_kind or "")
+        result = tuple(value) if item is None else tuple(item(spec, v) for v in value)
     if spec.choices is not None and result not in spec.choices:
         options = ", ".join(repr(c) for c in spec.choices)
-        raise ParamValueError(f"'{spec.name}' must be one of {options}, got {value!r}")
+        raise ParamValueError(f"'{spec.name}' must be one of {options}, got {brief(value)}")
     return result
 
 
-def _number(spec: ParamSpec, value: Any) -> float | int:
+def _flag(spec: ParamSpec, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ParamValueError(f"'{spec.name}' expects true or false, got {brief(value)}")
+    return value
+
+
+def _text(spec: ParamSpec, value: Any) -> str:
+    if not isinstance(value, str):
+        raise ParamValueError(f"'{spec.name}' expects a string, got {brief(value)}")
+    return value
+
+
+def _number(spec: ParamSpec, value: Any, whole: bool | None = None) -> float | int:
+    """A number of the parameter's kind (`whole`: of a list's items), units converted."""
     if isinstance(value, bool):
-        raise ParamValueError(f"'{spec.name}' expects a number, got {value!r}")
+        raise ParamValueError(f"'{spec.name}' expects a number, got {brief(value)}")
     if isinstance(value, str):
         try:
             quantity = parse_quantity(value, spec.unit)
         except UnitError as error:
             raise ParamValueError(f"'{spec.name}': {error}") from None
         if quantity is None:
-            raise ParamValueError(f"'{spec.name}' expects a number{_in_unit(spec)}, got {value!r}")
+            raise ParamValueError(
+                f"'{spec.name}' expects a number{_in_unit(spec)}, got {brief(value)}"
+            )
         value = quantity
-    if not isinstance(value, (int, float)) or not math.isfinite(value):
+    if not isinstance(value, (int, float)):
         raise ParamValueError(
-            f"'{spec.name}' expects a finite number{_in_unit(spec)}, got {value!r}"
+            f"'{spec.name}' expects a finite number{_in_unit(spec)}, got {brief(value)}"
         )
-    if spec.kind == "int":
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # a whole number past a float's range
+        finite = False
+    if not finite:
+        raise ParamValueError(
+            f"'{spec.name}' expects a finite number{_in_unit(spec)}, got {brief(value)}"
+        )
+    if whole if whole is not None else spec.kind == "int":
         if float(value) != int(value):
-            raise ParamValueError(f"'{spec.name}' expects a whole number, got {value!r}")
+            raise ParamValueError(f"'{spec.name}' expects a whole number, got {brief(value)}")
         value = int(value)
     else:
         value = float(value)
@@ -188,6 +238,16 @@ def _number(spec: ParamSpec, value: Any) -> float | int:
         if (low is not None and value < low) or (high is not None and value > high):
             raise ParamValueError(f"'{spec.name}' = {value:g} is out of range {_range_text(spec)}")
     return value
+
+
+# How each item of a list declared `tuple[<kind>, ...]` is checked: as a parameter of that
+# kind would be (numbers converted from units, ranges applying to each item).
+_ITEM_CHECKS = {
+    "float": lambda spec, value: _number(spec, value, whole=False),
+    "int": lambda spec, value: _number(spec, value, whole=True),
+    "bool": _flag,
+    "str": _text,
+}
 
 
 def _in_unit(spec: ParamSpec) -> str:

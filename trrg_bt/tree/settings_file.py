@@ -11,41 +11,46 @@ Schema for editors from the same declaration.
 from __future__ import annotations
 
 import dataclasses
-import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
-from trrg_bt.errors import TreeError, TreeErrors, did_you_mean
-from trrg_bt.tree.params import ParamSpec, ParamValueError, coerce, field_spec
+from trrg_bt.errors import TreeError, TreeErrors, brief, did_you_mean
+from trrg_bt.tree.limits import LIMITS, Limits
+from trrg_bt.tree.params import ParamSpec, ParamValueError, coerce, field_spec, type_hints
 from trrg_bt.tree.schema import QUANTITY_PATTERN
-from trrg_bt.tree.yaml_source import Located, parse
+from trrg_bt.tree.yaml_source import Located, parse, read_file
 
 Settings = TypeVar("Settings")
 
 
-def load_settings(path: str | Path, settings_type: type[Settings]) -> Settings:
-    """The settings in the YAML file at `path`, checked against `settings_type`.
+def load_settings(
+    path: str | Path, settings_type: type[Settings], limits: Limits = LIMITS
+) -> Settings:
+    """The settings in the YAML file at `path`, checked against `settings_type`; read
+    within the same limits as a tree file.
 
     Raises:
         TreeErrors: every problem found, each with its position and dotted path.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise TreeErrors([TreeError(None, f"{path}: no such file")]) from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise TreeErrors([TreeError(None, f"{path}: cannot read it: {error}")]) from None
-    return parse_settings(text, str(path), settings_type)
+    text, errors = read_file(path, "the settings file", limits)
+    if text is None:
+        raise TreeErrors(errors)
+    return parse_settings(text, str(path), settings_type, limits)
 
 
-def parse_settings(text: str, file: str, settings_type: type[Settings]) -> Settings:
+def parse_settings(
+    text: str, file: str, settings_type: type[Settings], limits: Limits = LIMITS
+) -> Settings:
     """`load_settings` for text already read (`file` names it in errors)."""
-    root, errors = parse(text, file)
+    root, errors = parse(text, file, limits)
     if root is None:
         raise TreeErrors(errors)
-    settings = _section(root, settings_type, "", errors)
+    settings = _section(root, settings_type, "", errors, limits.errors)
     if errors:
+        if len(errors) > limits.errors:
+            note = f"stopped after {limits.errors} problems: fix these and load again"
+            errors = [*errors[: limits.errors], TreeError(None, note)]
         raise TreeErrors(errors)
     return settings
 
@@ -55,18 +60,22 @@ def is_section(hint: Any) -> bool:
     return isinstance(hint, type) and dataclasses.is_dataclass(hint)
 
 
-def _section(located: Located, cls: type, path: str, errors: list[TreeError]) -> Any:
+def _section(
+    located: Located, cls: type, path: str, errors: list[TreeError], max_errors: int
+) -> Any:
     where = path or None
     if not located.is_map:
         errors.append(
-            TreeError(located.loc, f"expects a mapping of settings, got {located.plain()!r}", where)
+            TreeError(
+                located.loc, f"expects a mapping of settings, got {brief(located.plain())}", where
+            )
         )
         return None
-    hints = typing.get_type_hints(cls)
+    hints = type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     errors_before = len(errors)
     for key in located.value:
-        if key not in fields:
+        if key not in fields and len(errors) <= max_errors:  # past it, only the count matters
             errors.append(
                 TreeError(
                     located.key_locs[key],
@@ -87,7 +96,7 @@ def _section(located: Located, cls: type, path: str, errors: list[TreeError]) ->
                 )
             continue
         if is_section(hint):
-            values[name] = _section(item, hint, _join(path, name), errors)
+            values[name] = _section(item, hint, _join(path, name), errors, max_errors)
             continue
         values[name] = _value(item, field_spec(f, hint), _join(path, name), errors)
     if len(errors) > errors_before:
@@ -100,6 +109,8 @@ def _section(located: Located, cls: type, path: str, errors: list[TreeError]) ->
 
 
 def _value(item: Located, spec: ParamSpec, path: str, errors: list[TreeError]) -> Any:
+    if not item.readable:
+        return None  # its error is already reported
     try:
         return coerce(spec, item.plain())
     except ParamValueError as error:
@@ -127,7 +138,7 @@ def settings_schema(settings_type: type, title: str) -> dict[str, Any]:
 
 
 def _section_schema(cls: type) -> dict[str, Any]:
-    hints = typing.get_type_hints(cls)
+    hints = type_hints(cls)
     properties: dict[str, Any] = {}
     required = []
     for f in dataclasses.fields(cls):

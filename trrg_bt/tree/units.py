@@ -63,8 +63,10 @@ COMPATIBLE_UNITS: dict[str, dict[str, float]] = {
     "A": {"A": 1.0, "mA": 1e-3},
 }
 
+# Each part has one way to match (digits, then a fraction only after a dot), so a long
+# string that is no quantity is refused in linear time, not after quadratic backtracking.
 _QUANTITY = re.compile(
-    r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z][A-Za-z*/^0-9]*)\s*$"
+    r"^\s*([-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z][A-Za-z*/^0-9]*)\s*$"
 )
 
 
