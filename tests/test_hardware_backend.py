@@ -18,8 +18,6 @@ import itertools
 import math
 import os
 import signal
-import socket
-import struct
 import subprocess
 import sys
 import threading
@@ -31,6 +29,7 @@ from types import SimpleNamespace
 
 import pytest
 import yaml
+from leftovers import children_of, listening_ports
 from py_trees.common import Status
 
 from trrg_bt.drivers.hardware.emulators.rig import SERVO_IDS, EmulatedRig
@@ -115,36 +114,6 @@ def plugins():
 _hosts = (f"127.0.0.{i}" for i in itertools.count(60))
 
 
-def _listening_ports(host: str) -> set[int]:
-    """TCP ports something listens on at `host` (any process: /proc/net/tcp)."""
-    (address,) = struct.unpack("<I", socket.inet_aton(host))  # as the kernel prints it
-    wanted = f"{address:08X}"
-    ports = set()
-    with open("/proc/net/tcp") as table:
-        for line in list(table)[1:]:
-            local, _remote, state = line.split()[1:4]
-            ip, port = local.split(":")
-            if ip == wanted and state == "0A":  # TCP_LISTEN
-                ports.add(int(port, 16))
-    return ports
-
-
-def _children() -> set[int]:
-    """This process's child processes, zombies included."""
-    children = set()
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat") as stat:
-                parent = int(stat.read().rsplit(")", 1)[1].split()[1])
-        except (OSError, IndexError, ValueError):
-            continue
-        if parent == os.getpid():
-            children.add(int(entry))
-    return children
-
-
 def _fds() -> set[str]:
     return set(os.listdir("/proc/self/fd"))
 
@@ -153,7 +122,7 @@ def _free_host() -> str:
     """A loopback address with none of the UR controller's ports taken, from .60 up."""
     for _ in range(150):
         host = next(_hosts)
-        if not _listening_ports(host) & set(UR_PORTS):
+        if not listening_ports(host) & set(UR_PORTS):
             return host
     raise RuntimeError("no free 127.0.0.x address")
 
@@ -163,7 +132,7 @@ def rig(tmp_path):
     """An emulated rig on its own loopback address, and its hardware file; afterwards no
     thread, child process, open file or listening port of it is left."""
     host = _free_host()
-    threads, children, fds = set(threading.enumerate()), _children(), _fds()
+    threads, children, fds = set(threading.enumerate()), children_of(), _fds()
     rig = EmulatedRig(host, calibration_dir=tmp_path)
     for camera in rig.cameras.values():
         camera.rate_hz = CAMERA_RATE_HZ
@@ -176,15 +145,15 @@ def rig(tmp_path):
     gc.collect()  # a fault's traceback may still hold a driver's socket or ur_rtde interface
     deadline = time.monotonic() + 3.0
     while time.monotonic() < deadline and (
-        set(threading.enumerate()) - threads or _children() - children or _fds() - fds
+        set(threading.enumerate()) - threads or children_of() - children or _fds() - fds
     ):
         time.sleep(0.05)
     assert not set(threading.enumerate()) - threads, "threads left behind"
     assert rig.arm.process is None, "the UR controller emulator was not closed"
-    assert not _children() - children, "a child process (an emulator?) is left"
+    assert not children_of() - children, "a child process (an emulator?) is left"
     assert not _fds() - fds, "a file descriptor (a port, a socket?) is still open"
-    assert not _listening_ports(host), f"a port still listens on {host}"
-    assert not _listening_ports("127.0.0.1") & camera_ports, "a camera port still listens"
+    assert not listening_ports(host), f"a port still listens on {host}"
+    assert not listening_ports("127.0.0.1") & camera_ports, "a camera port still listens"
 
 
 def edit_hardware_file(rig, **sections: dict) -> None:

@@ -19,8 +19,6 @@ import io
 import itertools
 import math
 import re
-import socket
-import struct
 import threading
 import time
 from dataclasses import dataclass, field
@@ -28,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 import yaml
+from leftovers import listening_ports
 
 from trrg_bt.drivers.hardware.emulators.rig import CLOSED_RAD, OPENING_SIGN, SERVO_IDS, EmulatedRig
 from trrg_bt.drivers.hardware.emulators.ur_controller import PORTS as UR_PORTS
@@ -200,23 +199,10 @@ def sim_images() -> SimImages:
 
 
 # --- the rig and the person ---------------------------------------------------------------
-def _listening_ports(host: str) -> set[int]:
-    (address,) = struct.unpack("<I", socket.inet_aton(host))
-    wanted = f"{address:08X}"
-    ports = set()
-    with open("/proc/net/tcp") as table:
-        for line in list(table)[1:]:
-            local, _remote, state = line.split()[1:4]
-            ip, port = local.split(":")
-            if ip == wanted and state == "0A":
-                ports.add(int(port, 16))
-    return ports
-
-
 def _free_host() -> str:
     for _ in range(20):
         host = next(_hosts)
-        if not _listening_ports(host) & set(UR_PORTS):
+        if not listening_ports(host) & set(UR_PORTS):
             return host
     raise RuntimeError("no free 127.0.0.x address for the UR controller emulator")
 

@@ -14,8 +14,6 @@ from __future__ import annotations
 import gc
 import os
 import signal
-import socket
-import struct
 import subprocess
 import sys
 import threading
@@ -25,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from leftovers import children_of, listening_ports
 
 from trrg_bt.drivers.hardware.backend import HardwareBackend
 from trrg_bt.drivers.hardware.emulators.mjpeg_server import moving_pattern
@@ -50,39 +49,12 @@ CAMERA_RATE_HZ = 10.0  # what the tactile pipeline takes from both cameras on tw
 # --- what a rig leaves behind ----------------------------------------------------------------
 
 
-def _listening_ports(host: str) -> set[int]:
-    """TCP ports something listens on at `host` (any process: /proc/net/tcp)."""
-    (address,) = struct.unpack("<I", socket.inet_aton(host))
-    wanted = f"{address:08X}"
-    ports = set()
-    with open("/proc/net/tcp") as table:
-        for line in list(table)[1:]:
-            local, _remote, state = line.split()[1:4]
-            ip, port = local.split(":")
-            if ip == wanted and state == "0A":  # TCP_LISTEN
-                ports.add(int(port, 16))
-    return ports
-
-
-def _children() -> set[int]:
-    children = set()
-    for entry in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            with open(f"/proc/{entry}/stat") as stat:
-                parent = int(stat.read().rsplit(")", 1)[1].split()[1])
-        except (OSError, IndexError, ValueError):
-            continue
-        if parent == os.getpid():
-            children.add(int(entry))
-    return children
-
-
 class Leftovers:
     """Threads, child processes and fds of this process, and ports at `host`, made since."""
 
     def __init__(self, host: str):
         self.host = host
-        self.threads, self.children = set(threading.enumerate()), _children()
+        self.threads, self.children = set(threading.enumerate()), children_of()
         self.fds = set(os.listdir("/proc/self/fd"))
 
     def assert_none(self, camera_ports: set[int]) -> None:
@@ -91,15 +63,15 @@ class Leftovers:
         while time.monotonic() < deadline and self._left():
             time.sleep(0.05)
         assert not set(threading.enumerate()) - self.threads, "threads left behind"
-        assert not _children() - self.children, "a child process is left"
+        assert not children_of() - self.children, "a child process is left"
         assert not set(os.listdir("/proc/self/fd")) - self.fds, "a file descriptor is open"
-        assert not _listening_ports(self.host), f"a port still listens on {self.host}"
-        assert not _listening_ports("127.0.0.1") & camera_ports, "a camera still listens"
+        assert not listening_ports(self.host), f"a port still listens on {self.host}"
+        assert not listening_ports("127.0.0.1") & camera_ports, "a camera still listens"
 
     def _left(self) -> bool:
         return bool(
             set(threading.enumerate()) - self.threads
-            or _children() - self.children
+            or children_of() - self.children
             or set(os.listdir("/proc/self/fd")) - self.fds
         )
 

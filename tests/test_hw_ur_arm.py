@@ -19,6 +19,7 @@ import time
 import numpy as np
 import pytest
 import rtde_control
+from leftovers import children_of
 
 from trrg_bt.drivers.hardware.emulators.ur_controller import PORTS, URControllerEmulator
 from trrg_bt.drivers.hardware.ur_arm import URArm
@@ -50,20 +51,6 @@ def _fds() -> set[str]:
     return set(os.listdir("/proc/self/fd"))
 
 
-def _children() -> list[int]:
-    """This process's child processes, zombies included."""
-    children = []
-    for entry in os.listdir("/proc"):
-        try:
-            with open(f"/proc/{entry}/stat") as stat:
-                fields = stat.read().rsplit(")", 1)[1].split()
-        except (OSError, IndexError):
-            continue
-        if entry.isdigit() and int(fields[1]) == os.getpid():
-            children.append(int(entry))
-    return children
-
-
 @pytest.fixture
 def host() -> str:
     """A loopback address whose controller ports are all free, from 127.0.0.10 up."""
@@ -78,7 +65,7 @@ def host() -> str:
 def clean():
     """No thread, fd or child process outlives the test."""
     threads, os_threads, fds = set(threading.enumerate()), _os_threads(), _fds()
-    children = set(_children())
+    children = set(children_of())
     yield
     gc.collect()  # a fault's traceback may still hold an interface (ur_rtde frees its fds)
     deadline = time.monotonic() + 2.0
@@ -87,7 +74,7 @@ def clean():
     assert set(threading.enumerate()) <= threads
     assert _os_threads() <= os_threads, "an OS thread (ur_rtde's?) is still running"
     assert not (_fds() - fds), "a file descriptor (socket?) is still open"
-    assert set(_children()) <= children, "a child process (an emulator?) is left"
+    assert set(children_of()) <= children, "a child process (an emulator?) is left"
 
 
 @pytest.fixture
