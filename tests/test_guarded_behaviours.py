@@ -18,6 +18,7 @@ from types import SimpleNamespace
 import pytest
 from py_trees.common import Status
 
+from trrg_bt.errors import TreeErrors
 from trrg_bt.hooks.manager import DISABLE_ENV, load_plugins
 from trrg_bt.hooks.registries import PluginError
 from trrg_bt.hooks.specs import hookimpl
@@ -301,6 +302,30 @@ def test_terminates_that_raise_when_the_run_is_stopped_are_each_named_and_the_re
 
 
 # --- plugin hooks that raise at load time ---------------------------------------------
+class Unmakeable(Action):
+    """A node type whose constructor has a bug (test node)."""
+
+    type_name = "unmakeable"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        raise KeyError("roller_c")
+
+    def update(self) -> Status:
+        return Status.SUCCESS
+
+
+def test_a_node_type_whose_constructor_raises_is_a_tree_error_at_its_node(tmp_path):
+    """Not a traceback at build time: the node's position and path, the class, the error."""
+    with pytest.raises(TreeErrors) as raised:
+        write_tree(tmp_path, "{unmakeable: {}}")
+        load_tree(tmp_path / "t.yaml", plugins_with(Unmakeable))
+    text = str(raised.value)
+    assert "t.yaml:5:" in text and "t/" in text, text
+    assert "node type 'unmakeable'" in text and "Unmakeable" in text, text
+    assert "KeyError: 'roller_c'" in text, text
+
+
 def test_a_hook_that_raises_at_load_is_a_plugin_error_naming_plugin_hook_and_error():
     lab = SimpleNamespace(__name__="flaky_lab")
 

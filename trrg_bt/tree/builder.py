@@ -181,6 +181,16 @@ class _Builder:
         except (TypeError, ValueError) as error:
             self.errors.append(TreeError(spec.loc, f"invalid '{spec.type_name}': {error}", path))
             return py_trees.behaviours.Failure(name=spec.name)
+        except Exception as error:  # a bug in a plugin's node type: name where it lives
+            self.errors.append(
+                TreeError(
+                    spec.loc,
+                    f"node type '{spec.type_name}' ({cls.__module__}.{cls.__qualname__}) could"
+                    f" not be made: {type(error).__name__}: {error}",
+                    path,
+                )
+            )
+            return py_trees.behaviours.Failure(name=spec.name)
         self._leaves.append((behaviour, spec))
         return behaviour
 
