@@ -45,7 +45,7 @@ from trrg_bt.sensors.calibration.directory import (
     SensorCalibration,
     sensor_dir,
 )
-from trrg_bt.sensors.calibration.stages import calibrate
+from trrg_bt.sensors.calibration.stages import SceneProcedures, calibrate
 from trrg_bt.sensors.pipeline import TactilePipeline
 from trrg_bt.sensors.roller_print import ENCODER_BAND_MM, MARKER_PITCH_MM
 
@@ -84,7 +84,14 @@ def load_calibration(
     report(f"  no calibration in {directory}: calibrating the simulated sensors (once)")
     start = time.perf_counter()
     ids = {f: sensor_id for f in FINGERS}
-    calibrate(scene_opener(BACKEND), BACKEND, ids, STAGES, root, report=lambda s: report("  " + s))
+    calibrate(
+        SceneProcedures(scene_opener(BACKEND)),
+        BACKEND,
+        ids,
+        STAGES,
+        root,
+        report=lambda s: report("  " + s),
+    )
     took = time.perf_counter() - start
     return SensorCalibration.load(directory, finger, BACKEND), f"made {directory} ({took:.0f} s)"
 

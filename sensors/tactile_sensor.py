@@ -72,7 +72,7 @@ class TactileSensor(Sensor):
             f" (cached in {kept_in})",
             file=sys.stderr,
         )
-        stages.calibrate(open_scene, backend.name, ids, STAGES, root)
+        stages.calibrate(stages.SceneProcedures(open_scene), backend.name, ids, STAGES, root)
 
     def poll(self, now_s: float) -> TactileFrame | None:
         camera = self.backend.devices.cameras.get(self.finger)

@@ -15,12 +15,14 @@ def sim_calibration(tmp_path_factory):
     from trrg_bt.drivers.sim.harness import make_sim
     from trrg_bt.runtime.launch import scene_opener
     from trrg_bt.sensors.calibration.directory import STAGES
-    from trrg_bt.sensors.calibration.stages import calibrate
+    from trrg_bt.sensors.calibration.stages import SceneProcedures, calibrate
 
     root = tmp_path_factory.mktemp("calibration")
     probe = make_sim("empty", 0)
     ids = {f: probe.sensor_id(f) for f in ("A", "B")}
-    calibrate(scene_opener("sim"), "sim", ids, STAGES, root, report=lambda line: None)
+    calibrate(
+        SceneProcedures(scene_opener("sim")), "sim", ids, STAGES, root, report=lambda line: None
+    )
     return root
 
 

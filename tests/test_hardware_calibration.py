@@ -48,7 +48,7 @@ from trrg_bt.sensors.calibration.camera import CameraCalibration
 from trrg_bt.sensors.calibration.directory import CAMERA_FILE, SensorCalibration
 from trrg_bt.sensors.calibration.guided import GuidedProcedures
 from trrg_bt.sensors.calibration.procedures import SHEAR_PRESS_N, SHEAR_STEPS_M
-from trrg_bt.sensors.calibration.stages import run_stages
+from trrg_bt.sensors.calibration.stages import calibrate
 from trrg_bt.sensors.pipeline import TactilePipeline
 from trrg_bt.tools.cli import calibrate_main
 
@@ -359,7 +359,7 @@ def _guided(rig, person, stages, **options) -> tuple[dict, list[str]]:
         measure.start(hand=stages != ("camera",))
         ids = {f: backend.sensor_id(f) for f in FINGERS}
         root = backend.calibration_root()
-        dirs = run_stages(measure, "hardware", ids, stages, root, reported.append)
+        dirs = calibrate(measure, "hardware", ids, stages, root, reported.append)
     finally:
         measure.stop()
         if measure.hand_live:

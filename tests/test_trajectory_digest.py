@@ -82,12 +82,14 @@ if __name__ == "__main__":
     from trrg_bt.drivers.sim.harness import make_sim
     from trrg_bt.runtime.launch import scene_opener
     from trrg_bt.sensors.calibration.directory import CALIBRATION_DIR_ENV, STAGES
-    from trrg_bt.sensors.calibration.stages import calibrate
+    from trrg_bt.sensors.calibration.stages import SceneProcedures, calibrate
 
     root = Path(tempfile.mkdtemp())
     probe = make_sim("empty", 0)
     ids = {f: probe.sensor_id(f) for f in ("A", "B")}
-    calibrate(scene_opener("sim"), "sim", ids, STAGES, root, report=lambda line: None)
+    calibrate(
+        SceneProcedures(scene_opener("sim")), "sim", ids, STAGES, root, report=lambda line: None
+    )
     os.environ[CALIBRATION_DIR_ENV] = str(root)
     for name in sorted(RECORDED):
         print(f'    "{name}": {{')

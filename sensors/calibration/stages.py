@@ -71,26 +71,6 @@ class SceneProcedures:
 
 
 def calibrate(
-    open_scene: OpenScene,
-    backend_name: str,
-    sensor_ids: dict[str, str],
-    stages: Sequence[str] = STAGES,
-    root: Path | None = None,
-    report: Callable[[str], None] = lambda line: print(line, file=sys.stderr),
-) -> dict[str, Path]:
-    """Run `stages` (in their natural order) for both fingers; returns each finger's dir.
-
-    Later stages read the files of earlier ones, so `photometric` alone needs `camera` and
-    `reference` done before.
-
-    Raises:
-        CalibrationMissing: a stage needs an earlier stage's files that are not there.
-        procedures.ProcedureError: a scene did not give what a procedure needs.
-    """
-    return run_stages(SceneProcedures(open_scene), backend_name, sensor_ids, stages, root, report)
-
-
-def run_stages(
     measure: Procedures,
     backend_name: str,
     sensor_ids: dict[str, str],
@@ -98,8 +78,10 @@ def run_stages(
     root: Path | None = None,
     report: Callable[[str], None] = lambda line: print(line, file=sys.stderr),
 ) -> dict[str, Path]:
-    """`calibrate` with the measurements of `measure`; the earlier stages' files a stage
-    needs are checked before it measures anything.
+    """Run `stages` (in their natural order) for both fingers with the measurements of
+    `measure` (`SceneProcedures` on a simulator); returns each finger's dir. Later stages
+    read the files of earlier ones, so `photometric` alone needs `camera` and `reference`
+    done before: what a stage needs is checked before it measures anything.
 
     Raises:
         CalibrationMissing: a stage needs an earlier stage's files that are not there.
@@ -145,7 +127,7 @@ def check_inputs(
     stages: Sequence[str],
     root: Path | None = None,
 ) -> None:
-    """What `run_stages` would find missing, found before anything is started: an earlier
+    """What `calibrate` would find missing, found before anything is started: an earlier
     stage's file that a stage reads and that neither exists nor is made on the way.
 
     Raises:

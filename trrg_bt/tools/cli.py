@@ -374,7 +374,7 @@ def calibrate_main(argv: Sequence[str] | None = None) -> int:
     from trrg_bt.runtime.launch import scene_opener
     from trrg_bt.sensors.calibration.directory import CalibrationMissing
     from trrg_bt.sensors.calibration.procedures import ProcedureError
-    from trrg_bt.sensors.calibration.stages import calibrate
+    from trrg_bt.sensors.calibration.stages import SceneProcedures, calibrate
 
     probe = scene_opener(name, plugins)("empty", 0)
     try:
@@ -382,7 +382,7 @@ def calibrate_main(argv: Sequence[str] | None = None) -> int:
     finally:
         probe.close()
     try:
-        dirs = calibrate(scene_opener(name, plugins), name, ids, chosen, args.dir)
+        dirs = calibrate(SceneProcedures(scene_opener(name, plugins)), name, ids, chosen, args.dir)
     except (CalibrationMissing, ProcedureError) as error:
         raise UsageError(str(error)) from None
     for finger, directory in dirs.items():
@@ -400,7 +400,7 @@ def _calibrate_with_person(name: str, plugins, chosen: tuple[str, ...], args) ->
     from trrg_bt.sensors.calibration.directory import CalibrationMissing
     from trrg_bt.sensors.calibration.guided import GuidedProcedures
     from trrg_bt.sensors.calibration.procedures import ProcedureError
-    from trrg_bt.sensors.calibration.stages import check_inputs, run_stages
+    from trrg_bt.sensors.calibration.stages import calibrate, check_inputs
     from trrg_bt.tools.terminal_person import TerminalPerson
 
     if args.hardware is None:
@@ -434,7 +434,7 @@ def _calibrate_with_person(name: str, plugins, chosen: tuple[str, ...], args) ->
             print(f"  message:   start-up check failed: {error}", file=sys.stderr)
             return EXIT_FAULT
         try:
-            dirs = run_stages(measure, name, ids, chosen, root)
+            dirs = calibrate(measure, name, ids, chosen, root)
         except (CalibrationMissing, ProcedureError) as error:
             raise UsageError(str(error)) from None
         except DriverFault as fault:
