@@ -205,6 +205,19 @@ def test_a_crashing_worker_costs_only_its_seed_and_the_rest_go_on(crashing_site,
     assert wait_gone(marker) == set()
 
 
+def test_with_one_worker_a_crashing_run_costs_only_its_seed(crashing_site, tmp_path):
+    """The command runs even a single worker's trials in a process of their own."""
+    process, marker = start_trials(crashing_site, write_tree(tmp_path, 0.1), "--seeds", "3")
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 3, out + err
+    table = rows(out)
+    assert table[0] == ("success", "success", "survived from 0.00 s")
+    assert table[1][0] == table[2][0] == "crash"
+    assert "killed by SIGSEGV" in table[2][2]
+    assert "1 worker" in out and "Traceback" not in err
+    assert wait_gone(marker) == set()
+
+
 def test_ctrl_c_stops_every_worker_and_prints_the_partial_table(crashing_site, tmp_path):
     """Seeds 5 and 6 finish at once; 7 to 10 take 20 ms a tick for 500 ticks. Ctrl-C
     while two of those run: both are stopped in the safe stop, the table keeps 5 and 6."""

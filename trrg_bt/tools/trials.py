@@ -229,9 +229,13 @@ def run_trials_of(
     plugins: Plugins | None = None,
     on_start: Callable[[TrialsReport], None] | None = None,
     on_result: Callable[[TrialResult], None] | None = None,
+    isolate: bool = False,
 ) -> TrialsReport:
     """`run_trials` for runs described as `trrg-run` describes one: each seed's run is
-    `options` with that seed (`options.seed` is ignored)."""
+    `options` with that seed (`options.seed` is ignored).
+
+    With one worker the runs are in this process unless `isolate`: then in one worker
+    process, so that a run that crashes its process costs only its own seed."""
     seeds = list(seeds)
     if not seeds:
         raise UsageError("no seeds to run")
@@ -241,9 +245,10 @@ def run_trials_of(
     built = load_tree(options.tree, plugins, options.sets)
     name = resolve_scorer(plugins, built, scorer)
     workers = min(workers, len(seeds))
+    in_process = workers == 1 and not isolate
     scene = options.scene or built.scene
     backend_name = _prepare(
-        plugins, built, name, options.backend, scene, seeds[0], options.rate_hz, workers > 1
+        plugins, built, name, options.backend, scene, seeds[0], options.rate_hz, not in_process
     )
     base = dataclasses.replace(
         options, tree=options.tree.resolve(), backend=backend_name, scene=scene
@@ -255,7 +260,7 @@ def run_trials_of(
     emit = _InOrder(seeds, on_result)
     stopped = _Count()
     try:
-        if workers == 1:
+        if in_process:
             for job in jobs:
                 result = run_trial(job, plugins)
                 if result.outcome == "aborted":  # Ctrl-C or SIGTERM: stop the batch
@@ -672,7 +677,7 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         type=_count("workers"),
         default=1,
         metavar="K",
-        help="runs in parallel, one process each (default 1: in this one)",
+        help="runs in parallel, one process each (default 1)",
     )
     parser.add_argument("--scorer", help="scorer to judge runs with (default: the tree's 'scorer')")
     parser.add_argument("--json", metavar="FILE", help="write the per-seed results as JSON")
@@ -700,6 +705,7 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
             workers=workers,
             on_start=start,
             on_result=lambda result: print(format_result(result), flush=True),
+            isolate=True,  # a run that crashes its process must not end the command
         )
     except TrialsInterrupted as interrupted:
         report = interrupted.report
