@@ -374,7 +374,7 @@ class ScrewObject(ObjectMotion):
         pitch_m_per_rad: float = param(
             "advance per radian of turn about y (crossed rollers: half-width x tan(pivot));"
             " .inf slides without turning",
-            range=(0.0, None),
+            range=(0.0, math.inf),
         )
         speed_m_s: float = param("speed along the path", 0.005, range=(0.0, 0.05))
         use_touch: bool = param(

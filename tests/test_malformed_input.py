@@ -358,6 +358,30 @@ def test_items_of_vectors_and_lists_must_be_finite_numbers_too(tmp_path, capsys)
     )
 
 
+def test_an_infinity_is_taken_where_the_range_names_it_and_nan_still_is_not(tmp_path, capsys):
+    slide = HEAD + "    screw_object: {waypoints_m: [0.01], pitch_m_per_rad: .inf}\n"
+    code, err, _ = validate(tmp_path, slide, capsys)
+    assert code == 0, err
+    nan = HEAD + "    screw_object: {waypoints_m: [0.01], pitch_m_per_rad: .nan}\n"
+    assert "'pitch_m_per_rad' expects a finite number in m/rad, got nan" in refused(
+        tmp_path, nan, capsys
+    )
+    backwards = HEAD + "    screw_object: {waypoints_m: [0.01], pitch_m_per_rad: -.inf}\n"
+    assert "'pitch_m_per_rad' expects a finite number" in refused(tmp_path, backwards, capsys)
+
+
+def test_a_pitch_is_a_length_per_angle_not_an_angle(tmp_path, capsys):
+    def screw(pitch: str) -> str:
+        return HEAD + "    screw_object: {waypoints_m: [0.01], pitch_m_per_rad: " + pitch + "}\n"
+
+    code, err, _ = validate(tmp_path, screw('"5 mm/rad"'), capsys)
+    assert code == 0, err
+    assert (
+        "'30 deg' is in deg, but this parameter is in m/rad (accepted: m/rad, mm/rad, mm/deg)"
+        in refused(tmp_path, screw('"30 deg"'), capsys)
+    )
+
+
 # --- --set ------------------------------------------------------------------------------------
 READS_KEY = "version: 1\nmain: m\nblackboard: {wait_s: 1.0}\ntrees:\n  m: {wait: {duration_s: '{wait_s}'}}\n"
 

@@ -32,7 +32,8 @@ def param(
     Args:
         doc: one line saying what the parameter does.
         default: the value when YAML omits it; leave out for a required parameter.
-        range: inclusive (low, high) bounds, either may be None.
+        range: inclusive (low, high) bounds, either may be None; a bound of `math.inf`
+            (or `-math.inf`) lets the parameter take that infinity itself.
         choices: the only values accepted.
     """
     metadata = {"doc": doc, "range": range, "choices": choices}
@@ -223,7 +224,7 @@ def _number(spec: ParamSpec, value: Any, whole: bool | None = None) -> float | i
         finite = math.isfinite(value)
     except OverflowError:  # a whole number past a float's range
         finite = False
-    if not finite:
+    if not finite and not _infinity_allowed(spec, value):
         raise ParamValueError(
             f"'{spec.name}' expects a finite number{_in_unit(spec)}, got {brief(value)}"
         )
@@ -252,6 +253,15 @@ _ITEM_CHECKS = {
 
 def _in_unit(spec: ParamSpec) -> str:
     return f" in {spec.unit}" if spec.unit else ""
+
+
+def _infinity_allowed(spec: ParamSpec, value: float) -> bool:
+    """An infinity is a value only where the range names it as its bound (a screw's pitch
+    may be `.inf`: a slide); NaN and numbers past a float's range never are."""
+    if spec.range is None or not isinstance(value, float) or math.isnan(value):
+        return False
+    low, high = spec.range
+    return value == high == math.inf or value == low == -math.inf
 
 
 def _range_text(spec: ParamSpec) -> str:

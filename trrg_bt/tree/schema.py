@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from trrg_bt.tree.blackboard import REF
@@ -114,9 +115,9 @@ def param_schema(spec: ParamSpec) -> dict[str, Any]:
         literal = {"type": "number" if spec.kind == "float" else "integer"}
         if spec.range:
             low, high = spec.range
-            if low is not None:
+            if low is not None and math.isfinite(low):
                 literal["minimum"] = low
-            if high is not None:
+            if high is not None and math.isfinite(high):
                 literal["maximum"] = high
     elif spec.kind == "bool":
         literal = {"type": "boolean"}

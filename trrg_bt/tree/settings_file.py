@@ -11,6 +11,7 @@ Schema for editors from the same declaration.
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -168,9 +169,9 @@ def _setting_schema(spec: ParamSpec) -> dict[str, Any]:
     }.get(spec.kind, {"type": "array"})
     if spec.range and spec.kind in ("float", "int"):
         low, high = spec.range
-        if low is not None:
+        if low is not None and math.isfinite(low):
             literal["minimum"] = low
-        if high is not None:
+        if high is not None and math.isfinite(high):
             literal["maximum"] = high
     if spec.choices is not None:
         literal["enum"] = list(spec.choices)

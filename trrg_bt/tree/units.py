@@ -14,6 +14,7 @@ SUFFIX_UNITS: dict[str, str] = {
     "_rad_s_n": "rad/s/N",  # an admittance: speed per newton
     "_m_s_n": "m/s/N",  # a gain: speed per newton
     "_m_s2_n": "m/s^2/N",  # a gain: speed per newton-second
+    "_m_per_rad": "m/rad",  # a screw's pitch: advance per turn
     "_rad_s2": "rad/s^2",
     "_rad_s": "rad/s",
     "_rad": "rad",
@@ -53,6 +54,7 @@ COMPATIBLE_UNITS: dict[str, dict[str, float]] = {
     "m": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
     "mm": {"mm": 1.0, "m": 1e3, "cm": 10.0},
     "m/s": {"m/s": 1.0, "mm/s": 1e-3, "cm/s": 1e-2},
+    "m/rad": {"m/rad": 1.0, "mm/rad": 1e-3, "mm/deg": 1e-3 * 180.0 / math.pi},
     "m/s^2": {"m/s^2": 1.0, "mm/s^2": 1e-3},
     "s": {"s": 1.0, "ms": 1e-3, "min": 60.0},
     "N": {"N": 1.0},
