@@ -317,11 +317,29 @@ def tree_main(argv: Sequence[str] | None = None) -> int:
 
     parser = _Parser(prog="trrg-tree", description="Print a tree file's tree.")
     parser.add_argument("tree", help="tree file")
-    parser.add_argument("--dot", action="store_true", help="Graphviz DOT instead of text")
+    parser.add_argument(
+        "--format",
+        choices=("text", "dot", "btcpp"),
+        default="text",
+        help="text (default), Graphviz DOT, or BehaviorTree.CPP v4 XML (for Groot2)",
+    )
+    parser.add_argument("--dot", action="store_true", help="same as --format dot")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args(argv)
-    tree = load_tree(_existing_file(args.tree), load_plugins(), parse_set(args.set))
-    print(display.render_dot(tree) if args.dot else display.render_tree(tree))
+    chosen = "dot" if args.dot else args.format
+    path, plugins = _existing_file(args.tree), load_plugins()
+    if chosen == "btcpp":
+        from trrg_bt.runtime.launch import catalogue
+        from trrg_bt.tree.btcpp import to_xml
+        from trrg_bt.tree.loader import load
+
+        if args.set:
+            raise UsageError("--set changes a run's values; the XML keeps the file's own")
+        nodes = catalogue(plugins)
+        print(to_xml(load(path, nodes), nodes), end="")
+        return 0
+    tree = load_tree(path, plugins, parse_set(args.set))
+    print(display.render_dot(tree) if chosen == "dot" else display.render_tree(tree))
     return 0
 
 

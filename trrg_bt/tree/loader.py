@@ -100,6 +100,10 @@ def load(path: str | Path, catalogue: Catalogue, limits: Limits = LIMITS) -> Doc
     Raises:
         TreeErrors: every problem found, in file order (at most `limits.errors`).
     """
+    if Path(path).suffix.lower() == ".xml":  # BehaviorTree.CPP's form of the same file
+        from trrg_bt.tree.btcpp import load_xml
+
+        return load_xml(Path(path), catalogue, limits)
     return _Loader(catalogue, limits).load_root(Path(path))
 
 
