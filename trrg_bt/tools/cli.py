@@ -212,6 +212,11 @@ def run_main(argv: Sequence[str] | None = None) -> int:
         help="blackboard key to record (repeatable)",
     )
     parser.add_argument(
+        "--groot-log",
+        metavar="FILE.btlog",
+        help="write the nodes' status changes for Groot2's replay (BehaviorTree.CPP's format)",
+    )
+    parser.add_argument(
         "--quiet", action="store_true", help="one-line progress instead of the tree"
     )
     args = parser.parse_args(argv)
@@ -226,11 +231,20 @@ def run_main(argv: Sequence[str] | None = None) -> int:
             observers.append(RerunRecorder(args.record, blackboard_keys=args.record_key))
         except ValueError as error:
             raise UsageError(f"--record: {error}") from None
+    if args.groot_log:
+        from trrg_bt.tools.groot_log import GrootLog
+
+        try:
+            observers.append(GrootLog(args.groot_log))
+        except ValueError as error:
+            raise UsageError(f"--groot-log: {error}") from None
     header = _RunHeader(f"trrg-run {args.tree}, seed {args.seed}")
     result = launch(options, [header, *observers], plugins, warn=_warn)
     print(display.format_summary(result, header.run), flush=True)
     if args.record:
         print(f"recording written to {args.record}")
+    if args.groot_log:
+        print(f"Groot2 log written to {args.groot_log}")
     return result.exit_code
 
 

@@ -151,7 +151,7 @@ def to_xml(document, catalogue) -> str:
         root.append(settings)
     model = ET.SubElement(root, "TreeNodesModel")
     for type_name in sorted(used):
-        model.append(_model_entry(type_name, used[type_name]))
+        model.append(model_entry(type_name, used[type_name]))
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"
 
@@ -208,7 +208,7 @@ def _settings_element(document) -> ET.Element | None:
     return element
 
 
-def _model_entry(type_name: str, declared: Any) -> ET.Element:
+def model_entry(type_name: str, declared: Any) -> ET.Element:
     """A `TreeNodesModel` entry: parameters and input ports as input ports, outputs as
     output ports; types as BT.CPP names them, units in the doc."""
     if isinstance(declared, ControlType):
