@@ -1,4 +1,5 @@
-"""What a test may leave behind, read from /proc: listening ports and child processes.
+"""What a test may leave behind, read from /proc: listening ports, child processes, and
+processes started with a marker in their environment.
 
 Hardware tests start emulators (ptys, loopback servers, a UR controller subprocess); each
 checks with these that nothing of them is left when it ends.
@@ -9,6 +10,7 @@ from __future__ import annotations
 import os
 import socket
 import struct
+from pathlib import Path
 
 
 def listening_ports(host: str) -> set[int]:
@@ -38,3 +40,19 @@ def children_of(pid: int | None = None) -> set[int]:
         if parent == parent_pid:
             children.add(int(entry))
     return children
+
+
+def marked_processes(marker: str) -> set[int]:
+    """Live processes whose environment carries `marker` (every descendant of a command
+    started with it, wherever it has been re-parented)."""
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and int(entry.name) != os.getpid():
+            try:
+                if marker.encode() in (entry / "environ").read_bytes():
+                    state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+                    if state != "Z":
+                        found.add(int(entry.name))
+            except OSError:
+                continue
+    return found

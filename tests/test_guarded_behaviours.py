@@ -6,7 +6,6 @@ type and its plugin; a hook that raises at load time ends the command with exit 
 from __future__ import annotations
 
 import logging
-import os
 import subprocess
 import sys
 import threading
@@ -16,6 +15,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
+from outside_plugin import environment_with, install_plugin
 from py_trees.common import Status
 
 from trrg_bt.errors import TreeErrors
@@ -369,21 +369,16 @@ def trrg_register_nodes(nodes):
 @pytest.fixture
 def sloppy_site(tmp_path) -> Path:
     """A site directory with the `sloppy` plugin installed (its dist-info and module)."""
-    site = tmp_path / "site"
-    dist = site / "trrg_sloppy-0.1.dist-info"
-    dist.mkdir(parents=True)
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: trrg-sloppy\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text("[trrg_bt]\nsloppy_lab = trrg_sloppy_plugin\n")
-    (site / "trrg_sloppy_plugin.py").write_text(PLUGIN_SOURCE)
-    return site
+    return install_plugin(tmp_path / "site", "sloppy", PLUGIN_SOURCE, entry_point="sloppy_lab")
 
 
 def trrg_run(site: Path, *args: str, **environ: str) -> subprocess.CompletedProcess:
-    path = os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])
-    env = dict(os.environ, PYTHONPATH=path, **environ)
-    env.pop(DISABLE_ENV, None)
     return subprocess.run(
-        [BIN / "trrg-run", *args], env=env, capture_output=True, text=True, timeout=60
+        [BIN / "trrg-run", *args],
+        env=environment_with(site, **environ),
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
 
 

@@ -14,8 +14,8 @@ import uuid
 from pathlib import Path
 
 import pytest
-
-from trrg_bt.hooks.manager import DISABLE_ENV
+from leftovers import marked_processes
+from outside_plugin import environment_with, install_plugin
 
 BIN = Path(sys.executable).parent
 
@@ -74,13 +74,7 @@ def trrg_register_scorers(scorers):
 @pytest.fixture
 def crashing_site(tmp_path) -> Path:
     """A site directory with the crashing scorer's plugin installed (dist-info and module)."""
-    site = tmp_path / "site"
-    dist = site / "trrg_crashing-0.1.dist-info"
-    dist.mkdir(parents=True)
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: trrg-crashing\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text("[trrg_bt]\ncrashing = trrg_crashing_plugin\n")
-    (site / "trrg_crashing_plugin.py").write_text(CRASHING_PLUGIN)
-    return site
+    return install_plugin(tmp_path / "site", "crashing", CRASHING_PLUGIN)
 
 
 def write_tree(tmp_path: Path, duration_s: float) -> Path:
@@ -114,22 +108,6 @@ def alive(pid: int) -> bool:
         return False
 
 
-def marked_processes(marker: str) -> set[int]:
-    """Live processes whose environment carries `marker` (every descendant of a command
-    started with it, wherever it has been re-parented)."""
-    found = set()
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit() and int(entry.name) != os.getpid():
-            try:
-                if marker.encode() in (entry / "environ").read_bytes():
-                    state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
-                    if state != "Z":
-                        found.add(int(entry.name))
-            except OSError:
-                continue
-    return found
-
-
 def wait_gone(marker: str, within_s: float = 5.0) -> set[int]:
     deadline = time.monotonic() + within_s
     while (left := marked_processes(marker)) and time.monotonic() < deadline:
@@ -139,11 +117,7 @@ def wait_gone(marker: str, within_s: float = 5.0) -> set[int]:
 
 def start_trials(site: Path, tree: Path, *args: str, **environ: str):
     marker = f"TRRG_TRIALS_TEST={uuid.uuid4().hex}"
-    env = dict(
-        os.environ, PYTHONPATH=os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])
-    )
-    env.pop(DISABLE_ENV, None)
-    env.update(environ)
+    env = environment_with(site, **environ)
     env["TRRG_TRIALS_TEST"] = marker.split("=")[1]
     process = subprocess.Popen(
         [BIN / "trrg-trials", str(tree), "--backend", "mock", *args],
