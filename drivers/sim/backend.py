@@ -29,6 +29,7 @@ from trrg_bt.drivers.sim.physics.truth import (
     read_contacts,
     roller_contact_forces,
 )
+from trrg_bt.drivers.sim.scene_view import MujocoSceneView
 from trrg_bt.drivers.sim.tactile.capture import SimCamera, SimView
 from trrg_bt.errors import DriverFault
 from trrg_bt.hal.backend import Backend, BackendOptions
@@ -78,6 +79,7 @@ class SimBackend(Backend):
         self._cameras: list[SimCamera] = []
         self._next_capture: dict[int, int] = {}  # id(camera) -> next frame index
         self._events: list[str] = []  # faults the simulation caused
+        self._scene_view: MujocoSceneView | None = None  # made when a recorder asks
         self.started = False
         self.closed = False
         self._poke_bodies = [_body_id(self.model, poke.body) for poke in config.pokes]
@@ -113,6 +115,12 @@ class SimBackend(Backend):
         """Turn the tactile cameras on (once) for a sensor that reads them."""
         if not self._devices.cameras:
             self.enable_tactile_cameras()
+
+    def scene_view(self) -> MujocoSceneView:
+        """The scene's solids, poses and contacts as they are now (for a 3-D replay)."""
+        if self._scene_view is None:
+            self._scene_view = MujocoSceneView(self.scene, self.data)
+        return self._scene_view
 
     def sensor_id(self, finger: str) -> str:
         """A fingerprint of the simulated sensor's optics, print and lights: calibration

@@ -5,9 +5,12 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from trrg_bt.hal.devices import Devices
+
+if TYPE_CHECKING:
+    from trrg_bt.hal.scene_view import SceneView
 
 
 @dataclass(frozen=True)
@@ -74,6 +77,11 @@ class Backend(ABC):
         """Names `finger`'s physical tactile sensor, so that calibration files made for one
         sensor are never applied to another."""
         return "default"
+
+    def scene_view(self) -> SceneView | None:
+        """The world in 3-D for a replay (`hal/scene_view.py`); None where it is not known
+        (the real world)."""
+        return None
 
     def calibration_root(self) -> Path | None:
         """The folder this backend's sensors keep their calibration under (None: the

@@ -35,6 +35,7 @@ from trrg_bt.hand_model.limits import FINGERS
 from trrg_bt.hand_model.roller_geometry import RollerGeometry
 from trrg_bt.runtime.runner import Run, RunResult
 from trrg_bt.tools.display import format_summary, render_tree
+from trrg_bt.tools.scene_recording import SCENE_ROOT, SceneRecording
 from trrg_bt.tree.blackboard import ARM_STATE_KEY, HAND_COMMAND_KEY, HAND_STATE_KEY
 
 APPLICATION_ID = "trrg_bt"
@@ -120,9 +121,14 @@ class RerunRecorder:
         self._last_text: dict[str, str] = {}  # blackboard key -> the text last logged for it
         self._frame_sequences: dict[str, int] = {}  # key -> TactileFrame sequence logged
         self._overlays: set[str] = set()  # tactile overlay entities showing something
+        self._scene: SceneRecording | None = None
 
     def on_start(self, run: Run) -> None:
-        self._open()
+        view = run.backend.scene_view()
+        self._open(layout(self._rr, with_scene=view is not None))
+        if view is not None:
+            self._scene = SceneRecording(self._rr, self._stream, view)
+            self._scene.start()
         self._nodes = run.tree.nodes  # TreeNodes, pre-order
         self._node_entities = tuple(_entity("tree", *node.path.split("/")) for node in self._nodes)
         self._statuses = [Status.INVALID] * len(self._nodes)  # at the last tick
@@ -151,6 +157,8 @@ class RerunRecorder:
                     self._record_tactile(key, value, run.tick)
                 else:
                     self._record_value(key, value)
+        if self._scene is not None:
+            self._scene.record(run.tick, run.now_s)
         if run.tick % self.flush_every_ticks == 0:
             self._flush()
 
@@ -270,6 +278,8 @@ class RerunRecorder:
             self._stream.send_columns(entity, self._index(ticks, times_s), columns)
         self._scalars.clear()
         self._texts.clear()
+        if self._scene is not None:
+            self._scene.flush()
 
     def _index(self, ticks: Sequence[int], times_s: Sequence[float]) -> list:
         return [
@@ -277,9 +287,29 @@ class RerunRecorder:
             self._rr.TimeColumn("sim_time", duration=np.asarray(times_s, dtype=np.float64)),
         ]
 
-    def _open(self) -> None:
+    def _open(self, blueprint: Any = None) -> None:
         self._stream = self._rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
-        self._stream.save(self.path)
+        self._stream.save(self.path, default_blueprint=blueprint)
+
+
+def layout(rr: Any, with_scene: bool) -> Any:
+    """The viewer's opening layout: the 3-D scene (when there is one) beside both fingers'
+    tactile images over the tree's statuses and the tactile features in time."""
+    import rerun.blueprint as rrb
+
+    tactile = [
+        rrb.Spatial2DView(origin=f"/tactile/{finger}/unwarped", name=f"tactile {finger}")
+        for finger in FINGERS
+    ]
+    plots = rrb.Vertical(
+        rrb.Horizontal(*tactile),
+        rrb.TimeSeriesView(origin="/tree", name="tree statuses"),
+        rrb.TimeSeriesView(origin="/blackboard/tactile", name="tactile features"),
+    )
+    if not with_scene:
+        return rrb.Blueprint(plots, collapse_panels=True)
+    scene = rrb.Spatial3DView(origin=f"/{SCENE_ROOT}", name="scene")
+    return rrb.Blueprint(rrb.Horizontal(scene, plots, column_shares=[3, 2]), collapse_panels=True)
 
 
 def _finger_values(fingers: dict[str, Any], fields: tuple[str, ...]) -> list[float]:
