@@ -158,3 +158,21 @@ def test_ray_gives_each_seed_the_result_the_local_pool_gives(lab, tmp_path):
     while marked_processes(marker) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert not marked_processes(marker), "a Ray process outlived the command"
+
+
+def test_the_recordings_of_failed_seeds_are_kept_and_only_those(lab, tmp_path):
+    site, tree = lab
+    folder = tmp_path / "failures"
+    done = trials(site, tree, "--seeds", "4", "--workers", "2", "--record-failures", str(folder))
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert sorted(p.name for p in folder.iterdir()) == ["seed_1.rrd"]  # 1 mod 3 fails
+    assert f"recordings of the 1 failed run(s) in {folder}" in done.stdout
+    from test_recorder import entity_data
+
+    assert "/tree/t" in entity_data(folder / "seed_1.rrd")
+
+
+def test_a_failures_folder_in_a_missing_directory_is_refused(lab, tmp_path):
+    site, tree = lab
+    done = trials(site, tree, "--seeds", "1", "--record-failures", str(tmp_path / "a" / "b"))
+    assert done.returncode == 2 and "does not exist" in done.stderr

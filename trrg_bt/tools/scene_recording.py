@@ -1,5 +1,5 @@
-"""The 3-D part of a rerun recording: the world's solids under `scene/`, their poses at
-`rate_hz` of run time, and the contacts with their forces, on the run's timelines.
+"""The 3-D part of a rerun recording: the world's solids under `scene/`, their poses every
+tick, and the contacts with their forces, on the run's timelines.
 
 Shapes are logged once (static); a moving solid gets a `Transform3D` whenever its pose
 has changed, buffered and sent as columns like the recorder's scalars. Contacts are
@@ -21,12 +21,8 @@ POSE_TOLERANCE = 1e-7  # m, and quaternion components: smaller changes are not l
 
 
 class SceneRecording:
-    def __init__(self, rr: Any, stream: Any, view: SceneView, rate_hz: float = 30.0):
-        if rate_hz <= 0:
-            raise ValueError(f"rate_hz must be above 0, got {rate_hz}")
+    def __init__(self, rr: Any, stream: Any, view: SceneView):
         self._rr, self._stream, self._view = rr, stream, view
-        self._period_s = 1.0 / rate_hz
-        self._next_s = -np.inf
         self._shapes = list(view.shapes())
         self._entities = [f"{SCENE_ROOT}/{shape.name}" for shape in self._shapes]
         self._last: tuple[np.ndarray, np.ndarray] | None = None
@@ -46,10 +42,7 @@ class SceneRecording:
                 stream.log(entity, transform, static=True)
 
     def record(self, tick: int, time_s: float) -> None:
-        """Poses and contacts now, if a period of run time has passed since the last."""
-        if time_s < self._next_s:
-            return
-        self._next_s = time_s + self._period_s
+        """Poses and contacts now."""
         positions, quaternions = self._view.poses()
         moved = np.array([shape.moves for shape in self._shapes], dtype=bool)
         if self._last is not None:

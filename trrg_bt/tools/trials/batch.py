@@ -129,10 +129,13 @@ def run_sweep(
     plugins: Plugins | None = None,
     on_start: Callable[[list[TrialsReport]], None] | None = None,
     on_result: Callable[[TrialsReport, TrialResult], None] | None = None,
+    record_failures: Path | None = None,
 ) -> list[TrialsReport]:
     """Every seed under every setting (blackboard values on top of `options.sets`): one
     report per setting, in the order given. Each setting is checked against the tree
-    before any run starts.
+    before any run starts. With `record_failures` (a folder), every run is recorded there
+    (`seed_<n>.rrd`; in a sweep `setting_<k>_seed_<n>.rrd`) and the recording is kept if
+    the run failed.
 
     Raises:
         UsageError, TreeErrors: bad input, before any run starts.
@@ -159,11 +162,15 @@ def run_sweep(
     jobs: list[TrialJob] = []
     reports: list[TrialsReport] = []
     report_of: list[TrialsReport] = []  # per job
-    for setting, sets in zip(settings, chosen, strict=True):
+    for number, (setting, sets) in enumerate(zip(settings, chosen, strict=True)):
         reports.append(TrialsReport(str(options.tree), name, backend_name, sets=dict(setting)))
         for seed in seeds:
             run = dataclasses.replace(base, seed=seed, sets=sets)
-            jobs.append(TrialJob(run, name, index=len(jobs)))
+            record = None
+            if record_failures is not None:
+                prefix = f"setting_{number}_" if len(settings) > 1 else ""
+                record = str(record_failures.resolve() / f"{prefix}seed_{seed}.rrd")
+            jobs.append(TrialJob(run, name, index=len(jobs), record_path=record))
             report_of.append(reports[-1])
     if on_start is not None:
         on_start(reports)

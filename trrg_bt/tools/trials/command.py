@@ -168,6 +168,11 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         metavar="KEY=V1,V2,...",
         help="run every seed under each value of a blackboard key (repeatable: a grid)",
     )
+    parser.add_argument(
+        "--record-failures",
+        metavar="DIR",
+        help="record every run; keep the rerun recordings of the failed ones in DIR",
+    )
     parser.add_argument("--scorer", help="scorer to judge runs with (default: the tree's 'scorer')")
     parser.add_argument("--json", metavar="FILE", help="write every run's result as JSON")
     args = parser.parse_args(argv)
@@ -177,6 +182,7 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
     json_path = Path(args.json) if args.json else None
     if json_path is not None and not json_path.parent.is_dir():
         raise UsageError(f"--json: directory '{json_path.parent}' does not exist")
+    record_dir = _recordings_folder(args.record_failures) if args.record_failures else None
     grid = sweep_grid(args.sweep) if args.sweep else [{}]
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     engine = Engine(args.engine, args.workers, isolate=True, address=args.address)
@@ -201,7 +207,9 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         progress.advance()
 
     try:
-        reports = run_sweep(options, seeds, grid, args.scorer, engine, None, start, result)
+        reports = run_sweep(
+            options, seeds, grid, args.scorer, engine, None, start, result, record_dir
+        )
     except TrialsInterrupted as interrupted:
         if progress is not None:
             progress.close()
@@ -217,6 +225,9 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
     if progress is not None:
         progress.close()
     _summaries(reports, sweeping, seeds)
+    if record_dir is not None:
+        failed = sum(not t.success for r in reports for t in r.results)
+        print(f"recordings of the {failed} failed run(s) in {record_dir}")
     if json_path is not None:
         data = (
             reports[0].to_json() if not sweeping else {"settings": [r.to_json() for r in reports]}
@@ -225,6 +236,16 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         print(f"results written to {json_path}")
     sys.stdout.flush()
     return EXIT_FAULT if any(r.summary().errors for r in reports) else EXIT_SUCCESS
+
+
+def _recordings_folder(text: str) -> Path:
+    folder = Path(text)
+    if not folder.parent.is_dir():
+        raise UsageError(f"--record-failures: directory '{folder.parent}' does not exist")
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"--record-failures: '{folder}' is not a directory")
+    folder.mkdir(exist_ok=True)
+    return folder
 
 
 def _summaries(reports: list[TrialsReport], sweeping: bool, seeds: range, partial=False) -> None:

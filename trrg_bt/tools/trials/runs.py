@@ -6,6 +6,7 @@ from __future__ import annotations
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from trrg_bt.errors import TreeError, TreeErrors, UsageError, did_you_mean
@@ -24,6 +25,7 @@ class TrialJob:
     options: LaunchOptions  # the seed's run; the tree's path absolute
     scorer: str
     index: int = 0  # its place in the batch: results are handed on in this order
+    record_path: str | None = None  # a rerun recording of the run, kept if it fails
 
 
 def resolve_scorer(plugins: Plugins, tree, name: str | None = None) -> str:
@@ -52,16 +54,29 @@ def resolve_scorer(plugins: Plugins, tree, name: str | None = None) -> str:
 
 
 def run_trial(job: TrialJob, plugins: Plugins | None = None) -> TrialResult:
-    """One seed's run through `launch`, the scorer watching it.
+    """One seed's run through `launch`, the scorer watching it; with `job.record_path`,
+    recorded there, and the recording kept only if the scorer finds a failure.
 
     Raises:
         UsageError, TreeErrors: bad input (the scorer cannot judge this backend, ...).
     """
     plugins = plugins or load_plugins()
+    observers: list[Any] = []
+    if job.record_path is not None:
+        from trrg_bt.tools.recorder import RerunRecorder
+
+        observers.append(RerunRecorder(job.record_path))
+    trial = _judged_run(job, plugins, observers)
+    if job.record_path is not None and trial.success:
+        Path(job.record_path).unlink(missing_ok=True)
+    return trial
+
+
+def _judged_run(job: TrialJob, plugins: Plugins, observers: list[Any]) -> TrialResult:
     watch = _ScoredRun(job.scorer, plugins.scorers[job.scorer])
     seed = job.options.seed
     try:
-        result = launch(job.options, [watch], plugins)
+        result = launch(job.options, [watch, *observers], plugins)
     except (UsageError, TreeErrors):
         raise
     except Exception as error:
