@@ -20,8 +20,9 @@ The whole motion is timed from the started backend (scene compile and camera set
 not), and sim s / wall s is the simulated time it covers over the wall time it took
 (`perf_counter`); CPU time (`process_time`) is shown beside it, so a busy core shows up as
 the gap. The process pins itself to CPU 0, runs one short warm-up of each, then alternates
-the timed runs and reports medians. Target from the issue: the card-pick scene **>= 5x
-real time with cameras**. Reports; exits 0 whatever the numbers (1 on an error).
+the timed runs and reports medians. Targets (issue 17), with both cameras and no
+perception: card deck **>= 2x** and pen **>= 3x** real time. Reports; exits 0 whatever
+the numbers (1 on an error).
 
     .venv/bin/python bench/sim_speed.py [--seconds 3] [--repeats 3]
 """
@@ -47,7 +48,7 @@ from trrg_bt.hal.arm import Pose
 from trrg_bt.hal.tick_loop import TICK_S
 from trrg_bt.hand_model.limits import FINGERS
 
-TARGET_REALTIME = 5.0  # card-pick scene with cameras, simulated s per wall s
+TARGETS_REALTIME = {"card_deck": 2.0, "pen": 3.0}  # with cameras, simulated s per wall s
 SEED = 0
 PINCH_FORCE_N = 4.0  # on the deck's edge
 WARMUP_S = 0.3  # of the final phase, per scene and mode
@@ -200,12 +201,10 @@ def main(argv: list[str] | None = None) -> int:
             f"{scene}: {with_cams:.2f}x real time with cameras, {without:.2f}x without;"
             f" ratio cameras/no cameras {with_cams / without:.2f}"
         )
-    card = medians["card_deck", "cameras"]
-    verdict = "PASS" if card >= TARGET_REALTIME else "FAIL"
-    print(
-        f"target (card-pick scene, cameras) >= {TARGET_REALTIME:g}x real time:"
-        f" {card:.2f}x {verdict}"
-    )
+    for scene, target in TARGETS_REALTIME.items():
+        seen = medians[scene, "cameras"]
+        verdict = "PASS" if seen >= target else "FAIL"
+        print(f"target ({scene}, cameras) >= {target:g}x real time: {seen:.2f}x {verdict}")
     return 0
 
 

@@ -245,6 +245,29 @@ def test_jpeg_compression_is_applied(renderer):
     assert np.abs(low.astype(int) - raw).mean() > difference.mean()
 
 
+def test_a_reused_untouched_gel_frame_is_the_frame_rendered_afresh(optics):
+    """The untouched gel's noiseless frame is kept by the print's shift: frames of a
+    still roller, of one turned by a whole turn, a hair away (the same shift) or a
+    fraction of a texel away are those of a renderer that keeps none, and a frame
+    handed out is the caller's own."""
+    kept, fresh = GelRenderer(optics), GelRenderer(optics)
+    angles = (0.3, 0.3, 0.3 + 2 * math.pi, 0.3 + 1e-18, 0.3005, 1.2, -0.4, 2.5, 0.7, 0.3)
+    for k, angle in enumerate(angles):
+        for rng_seed, quality in ((k, 80), (None, None)):
+            frame = kept.render(None, None, angle, _rng(rng_seed), quality)
+            fresh._flat_frames.clear()  # renders from scratch
+            expected = fresh.render(None, None, angle, _rng(rng_seed), quality)
+            assert np.array_equal(frame, expected), angle
+        frame[:] = 0  # the clean frame is the caller's own: the kept one is unchanged
+    assert not np.array_equal(
+        kept.render(None, None, 0.3, None, None), kept.render(None, None, 0.3005, None, None)
+    )
+
+
+def _rng(seed: int | None) -> np.random.Generator | None:
+    return None if seed is None else np.random.default_rng(seed)
+
+
 def test_bad_maps_are_refused_with_the_reason(renderer):
     with pytest.raises(ValueError, match=">= 0"):
         renderer.render(-np.ones(GRID) * 1e-4)

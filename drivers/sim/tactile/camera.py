@@ -151,6 +151,21 @@ class PatchRays:
         self.coarse = tuple(
             np.unique(np.r_[np.arange(0, n, COARSE_STEP), n - 1]) for n in grid_shape
         )
+        self._coarse_block = self._block(np.ix_(*self.coarse))
+
+    def block(self, rows, cols) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rays of grid rows x cols (index arrays or slices): their directions (k x 3,
+        stator frame), surface distances and normal cosines (rows x cols each). The
+        coarse pass's block is worked out once."""
+        if rows is self.coarse[0] and cols is self.coarse[1]:
+            return self._coarse_block
+        if isinstance(rows, slice) and isinstance(cols, slice):
+            return self._block((rows, cols))
+        return self._block(np.ix_(rows, cols))
+
+    def _block(self, index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        directions = np.ascontiguousarray(self.directions[index].reshape(-1, 3))
+        return directions, self.surface_distance_m[index], self.cos_normal[index]
 
 
 def _blur(field: np.ndarray, sigma_u_cells: float, sigma_v_cells: float) -> np.ndarray:
@@ -358,19 +373,21 @@ class SimTactileCamera(SimCamera):
                 j_hi.append(j[inside].max() + COARSE_STEP)
         if not i_lo:
             return gap, hit
-        rows = np.arange(max(0, min(i_lo)), min(n_u, max(i_hi) + 1))
-        cols = np.arange(max(0, min(j_lo)), min(n_v, max(j_hi) + 1))
-        if rows.size and cols.size:
+        rows = slice(max(0, min(i_lo)), min(n_u, max(i_hi) + 1))
+        cols = slice(max(0, min(j_lo)), min(n_v, max(j_hi) + 1))
+        if rows.start < rows.stop and cols.start < cols.stop:
             g, h = cast(rows, cols)
-            gap[np.ix_(rows, cols)] = g
-            hit[np.ix_(rows, cols)] = h
+            gap[rows, cols] = g
+            hit[rows, cols] = h
         return gap, hit
 
     def _cast(self, model, data, origin, rotation, roller_body, rows, cols, rollers=True):
-        """Gaps and hits of the rays of grid rows x cols (one mj_multiRay call); the other
-        roller is seen only with `rollers` (its mesh costs 5x the rest of a scene)."""
+        """Gaps and hits of the rays of grid rows x cols (index arrays or slices; one
+        mj_multiRay call); the other roller is seen only with `rollers` (its mesh costs 5x
+        the rest of a scene)."""
         rays = self._rays
-        directions = rays.directions[np.ix_(rows, cols)].reshape(-1, 3) @ rotation.T
+        directions_stator, surface, cos_normal = rays.block(rows, cols)
+        directions = directions_stator @ rotation.T
         n = directions.shape[0]
         geomid = np.empty(n, np.int32)
         dist = np.empty(n, np.float64)
@@ -392,10 +409,8 @@ class SimTactileCamera(SimCamera):
         if model.nflex:
             dist = np.minimum(dist, _flex_ray_distances(model, data, origin, directions))
         dist[dist > rays.cutoff_m] = np.inf
-        shape = (rows.size, cols.size)
+        shape = surface.shape
         hit = np.isfinite(dist).reshape(shape)
-        surface = rays.surface_distance_m[np.ix_(rows, cols)]
-        cos_normal = rays.cos_normal[np.ix_(rows, cols)]
         gap = np.where(hit, (dist.reshape(shape) - surface) * cos_normal, np.inf)
         return gap, hit
 
@@ -420,7 +435,7 @@ class SimTactileCamera(SimCamera):
         )
         falloff /= falloff.max()
         falloff[falloff < _SHEAR_CUT] = 0.0
-        shear = (falloff[..., None] * s.astype(np.float32)[None, None, :]).astype(np.float32)
+        shear = falloff[..., None] * s.astype(np.float32)  # float32 like the depth
         return shear, (f_u, f_v)
 
 

@@ -7,7 +7,8 @@ pixel -> surface map, the light fields, the rotor's print as a texture. A frame 
 array work on a 0.1 mm (u, v) raster of the visible gel -- shading only inside the
 contact's bounding box, the print shifted by the roller angle and displaced there by shear
 and by the oblique line of sight onto the indented surface -- and one `cv2.remap` from
-the raster to the frame.
+the raster to the frame. An untouched gel's noiseless frame is kept by the print's shift
+and reused (the same pixels); noise and JPEG are every frame's own.
 
 Photometric model (per point of the coated surface, seen from inside the roller):
   DN_c = albedo * (max(0, n . E_c) + ambient_c)            for c in (red, green, blue)
@@ -44,6 +45,8 @@ TEXEL_ROWS = 569  # along the roller, node-aligned with both ends: ~0.1 mm a tex
 LIGHT_FALLOFF = 1.6  # irradiance ~ 1 / distance^1.6
 _NOISE_MARGIN = 64  # the noise bank is this much larger than a frame each way
 _ROTOR_MARGIN = 256  # texels of shear or parallax the texture can be displaced by
+_IMREAD_RGB = getattr(cv2, "IMREAD_COLOR_RGB", None)  # OpenCV >= 4.10
+_FLAT_FRAMES_KEPT = 4  # untouched-gel frames kept (two cameras share a renderer)
 
 
 @dataclass(frozen=True)
@@ -128,10 +131,13 @@ class GelRenderer:
         rows, cols = len(self._raster_u), len(self._raster_v)
         self._base_tex_x = np.tile((np.arange(cols) - half).astype(np.float32), (rows, 1))
         self._base_tex_y = np.tile(np.arange(rows, dtype=np.float32)[:, None], (1, cols))
+        self._cell_cols = np.arange(cols, dtype=np.float32)[None, :]  # a box's own cells
+        self._cell_rows = np.arange(rows, dtype=np.float32)[:, None]
         self._background = self._build_background()
         self._noise_pos, self._noise_neg = _noise_bank(
             self.appearance.noise_dn, self.appearance.seed, o.lens.height_px, o.lens.width_px
         )
+        self._flat_frames: dict[tuple[int, float], np.ndarray] = {}  # see `_flat_frame`
 
     # --- per frame ----------------------------------------------------------------------
     def render(
@@ -154,22 +160,16 @@ class GelRenderer:
         Raises:
             ValueError: maps of the wrong shape, non-finite or negative depth.
         """
-        contact, shading, offsets = None, self._reference_shading, None
+        contact = None
         fields = _check_fields(depth_m, shear_m)
         if fields is not None:
             contact, shading, offsets = self._contact(*fields)
-        albedo = self._albedo(roller_angle_rad, contact, offsets)
-        surface = cv2.multiply(shading, cv2.merge([albedo, albedo, albedo]), scale=1 / 255)
-        r0, r1, c0, c1 = self._frame_roi
-        frame = self._background.copy()
-        frame[r0:r1, c0:c1] = cv2.remap(
-            surface,
-            self._frame_map1,
-            self._frame_map2,
-            cv2.INTER_LINEAR,
-            dst=frame[r0:r1, c0:c1].copy(),
-            borderMode=cv2.BORDER_TRANSPARENT,
-        )
+        if contact is None:
+            frame = self._flat_frame(roller_angle_rad)
+            if rng is None and jpeg_quality is None:
+                frame = frame.copy()  # the kept frame is never handed out
+        else:
+            frame = self._compose(shading, self._albedo(roller_angle_rad, contact, offsets))
         if rng is not None:
             frame = self._add_noise(frame, rng)
         if jpeg_quality is not None:
@@ -177,7 +177,8 @@ class GelRenderer:
         return frame
 
     def _contact(self, depth: np.ndarray | None, shear: np.ndarray | None):
-        """Shading and texture offsets in the bounding box of the contact."""
+        """Shading, and the print's offsets (along u, along v) in the bounding box of the
+        contact."""
         grid_shape = (depth if depth is not None else shear).shape[:2]
         box = _nonzero_box(depth, shear)
         if box is None:
@@ -201,7 +202,9 @@ class GelRenderer:
         rows = slice(i0, i1)
         radius = self._row_radius_m[rows, None].astype(np.float32)
         ds_u = np.float32(self.optics.roller.r0_m * self._du)
-        offsets = np.zeros((i1 - i0, j1 - j0, 2), np.float32)
+        # the print's texel offsets along u (rows) and along v (columns)
+        offset_u = np.zeros((i1 - i0, j1 - j0), np.float32)
+        offset_v = np.zeros_like(offset_u)
         shading = self._reference_shading.copy()
         if depth is not None:
             d = cv2.remap(depth, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
@@ -210,49 +213,91 @@ class GelRenderer:
             inv = 1.0 / np.sqrt(1.0 + grad_u * grad_u + grad_v * grad_v)
             box_light = [[c[rows, j0:j1] for c in e] for e in self._irradiance]
             channels = []
+            scratch = np.empty_like(grad_v)
             for c, (e_u, e_v, e_n) in enumerate(box_light):
-                lit = np.maximum((e_n - grad_u * e_u - grad_v * e_v) * inv, 0.0)
-                channels.append(lit + np.float32(self.appearance.ambient_dn[c]))
+                # max(0, (e_n - grad_u e_u - grad_v e_v) inv) + ambient, in place
+                lit = np.multiply(grad_u, e_u)
+                np.subtract(e_n, lit, out=lit)
+                lit -= np.multiply(grad_v, e_v, out=scratch)
+                lit *= inv
+                np.maximum(lit, 0.0, out=lit)
+                lit += np.float32(self.appearance.ambient_dn[c])
+                channels.append(lit)
             box_shading = np.dstack(channels)
             # the camera sees the indented surface along its oblique line of sight
             par_i = d * self._parallax[0][rows, j0:j1]
             par_j = d * self._parallax[1][rows, j0:j1]
-            grid_i, grid_j = np.mgrid[0 : i1 - i0, 0 : j1 - j0].astype(np.float32)
             box_shading = cv2.remap(
                 box_shading,
-                grid_j + par_j,
-                grid_i + par_i,
+                par_j + self._cell_cols[:, : j1 - j0],
+                par_i + self._cell_rows[: i1 - i0],
                 cv2.INTER_LINEAR,
                 borderMode=cv2.BORDER_REPLICATE,
             )
             shading[rows, j0:j1] = np.clip(box_shading, 0, 255).astype(np.uint8)
-            offsets[..., 0] += par_i
-            offsets[..., 1] += par_j
+            offset_u += par_i
+            offset_v += par_j
         if shear is not None:
             s = cv2.remap(shear, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-            offsets[..., 0] -= s[..., 0] / ds_u
-            offsets[..., 1] -= s[..., 1] / (radius * np.float32(self._dv))
-        return contact, shading, offsets
+            offset_u -= s[..., 0] / ds_u
+            offset_v -= s[..., 1] / (radius * np.float32(self._dv))
+        return contact, shading, (offset_u, offset_v)
 
-    def _albedo(self, roller_angle_rad: float, contact, offsets) -> np.ndarray:
-        """The rotor's print on the raster: turned by the roller angle (a column shift),
-        displaced by shear and parallax inside the contact box."""
+    def _compose(self, shading: np.ndarray, albedo: np.ndarray) -> np.ndarray:
+        """The noiseless frame: the shaded print on the raster, seen through the optics."""
+        surface = cv2.multiply(shading, cv2.merge([albedo, albedo, albedo]), scale=1 / 255)
+        r0, r1, c0, c1 = self._frame_roi
+        frame = self._background.copy()
+        frame[r0:r1, c0:c1] = cv2.remap(
+            surface,
+            self._frame_map1,
+            self._frame_map2,
+            cv2.INTER_LINEAR,
+            dst=frame[r0:r1, c0:c1].copy(),
+            borderMode=cv2.BORDER_TRANSPARENT,
+        )
+        return frame
+
+    def _flat_frame(self, roller_angle_rad: float) -> np.ndarray:
+        """The noiseless frame of the untouched gel. It depends on the print's column shift
+        alone, so the last few are kept by shift: a roller standing still (or turned by a
+        whole texture period) reuses its frame, the same pixels without the work."""
+        whole, fraction = self._turn(roller_angle_rad)
+        key = (whole % TEXEL_COLUMNS_PER_TURN, fraction)
+        frame = self._flat_frames.get(key)
+        if frame is None:
+            frame = self._compose(self._reference_shading, self._albedo(roller_angle_rad))
+            frame.flags.writeable = False
+            if len(self._flat_frames) >= _FLAT_FRAMES_KEPT:
+                del self._flat_frames[next(iter(self._flat_frames))]  # the oldest
+            self._flat_frames[key] = frame
+        return frame
+
+    def _turn(self, roller_angle_rad: float) -> tuple[int, float]:
+        """The print's shift on the raster for a roller angle: whole texels and a fraction."""
         shift = (-roller_angle_rad / self._dv) % TEXEL_COLUMNS_PER_TURN
         whole = math.floor(shift)
+        return whole, shift - whole
+
+    def _albedo(self, roller_angle_rad: float, contact=None, offsets=None) -> np.ndarray:
+        """The rotor's print on the raster: turned by the roller angle (a column shift),
+        displaced by shear and parallax inside the contact box."""
+        whole, fraction = self._turn(roller_angle_rad)
+        shift = whole + fraction
         start = self._rotor_pad + whole - self._center_col
         width = len(self._raster_v)
         albedo = cv2.addWeighted(
             self._rotor[:, start : start + width],
-            1.0 - (shift - whole),
+            1.0 - fraction,
             self._rotor[:, start + 1 : start + 1 + width],
-            shift - whole,
+            fraction,
             0.0,
         )
         if contact is not None:
             c = contact
-            x = self._base_tex_x[c.i0 : c.i1, c.j0 : c.j1] + offsets[..., 1]
+            x = self._base_tex_x[c.i0 : c.i1, c.j0 : c.j1] + offsets[1]
             x += np.float32(shift + self._rotor_pad)
-            y = self._base_tex_y[c.i0 : c.i1, c.j0 : c.j1] + offsets[..., 0]
+            y = self._base_tex_y[c.i0 : c.i1, c.j0 : c.j1] + offsets[0]
             albedo[c.i0 : c.i1, c.j0 : c.j1] = cv2.remap(
                 self._rotor, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
             )
@@ -475,12 +520,18 @@ def _irradiance(points: np.ndarray, leds, falloff: float = LIGHT_FALLOFF) -> np.
 
 
 def jpeg_round_trip(image_rgb: np.ndarray, quality: int = MJPG_STREAMER_QUALITY) -> np.ndarray:
-    """The frame as the stream delivers it: JPEG-encoded at `quality`, decoded (RGB)."""
+    """The frame as the stream delivers it: JPEG-encoded at `quality`, decoded (RGB).
+
+    OpenCV's codec is libjpeg-turbo (SIMD); decoding straight to RGB where OpenCV can
+    gives the same pixels as decoding to BGR and swapping, one pass fewer.
+    """
     ok, buffer = cv2.imencode(
         ".jpg", cv2.cvtColor(image_rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality]
     )
     if not ok:
         raise RuntimeError("JPEG encoding failed")
+    if _IMREAD_RGB is not None:
+        return cv2.imdecode(buffer, _IMREAD_RGB)
     return cv2.cvtColor(cv2.imdecode(buffer, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
 
 
