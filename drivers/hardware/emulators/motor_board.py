@@ -522,16 +522,17 @@ class MotorBoardEmulator:
     def _send(self, data: bytes) -> None:
         if not data:
             return
+        if self._master_fd is None and self._client is None:
+            return
+        # counted before it goes: the host may act on a reply before this thread runs again
+        self.replies_sent += 1
         try:
             if self._master_fd is not None:
                 os.write(self._master_fd, data)
-            elif self._client is not None:
-                self._client.sendall(data)
             else:
-                return
-        except OSError:  # nobody reading, or the host went away: the bytes are lost
-            return
-        self.replies_sent += 1
+                self._client.sendall(data)
+        except (OSError, AttributeError):  # nobody reading, or the host went away: lost
+            self.replies_sent -= 1
 
     def _close_transport(self) -> None:
         for name in ("_master_fd", "_slave_fd"):
