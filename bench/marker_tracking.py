@@ -26,7 +26,7 @@ Speed: wall time (`perf_counter`) and CPU time (`process_time`) per `track()` ca
 samples, arrays in (the whole call: neighbourhoods, prior, sampling, loss), over the frame
 pairs of the hardest sequence; also with a prepared `ReferenceMarkers` (one reference frame
 matched against many). Single thread (BLAS/OpenMP threads set to 1, process pinned to CPU
-0). Targets: mismatch <= 0.5 %, displacement error <= 0.2 px, >= 500 calls/s (median).
+0). Targets: mismatch <= 0.5 %, displacement error <= 0.2 px, >= 1,000 calls/s (median).
 Reports; exits 0 whatever the numbers (1 on an error).
 
     .venv/bin/python bench/marker_tracking.py [--frames 20] [--speed-calls 600]
@@ -69,7 +69,7 @@ SEQUENCES = ("roll", "roll + shear", "roll + torsion", "roll + shear + torsion")
 NN_GATE_PX = PITCH_PX / 2
 TARGET_MISMATCH = 0.005
 TARGET_ERROR_PX = 0.2
-TARGET_HZ = 500.0
+TARGET_HZ = 1000.0  # issue 17 (500 before)
 
 
 @dataclass

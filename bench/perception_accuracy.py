@@ -54,6 +54,8 @@ Truth and scores:
   `TactileFrame.contact_centroid_uv`; error on the surface in mm (R0 du along, r(u) dv
   around); RMS over the presses with a contact found (the count is printed). Also shown
   against the line-of-sight depth's centroid.
+- False contacts: frames reporting a contact among the no-contact frames and the rolling
+  frames with nothing touching (the "roll" sequences, every speed).
 - Markers: each reference marker the pipeline tracks (detected in the matched reference,
   shifted by the row offset) is identified with a printed one (the rotor's 26 x 64 grid at
   the frame's true angle, within 3 px; else spurious). Where that printed marker shows now:
@@ -375,7 +377,10 @@ def rolling_scenes(truth: Truth, kind: RollCase, speed_px: float, n_frames: int,
         yield scene
 
 
-def run_rolling(perceivers, truth, sequences, speeds, n_frames, seed, index, ref):
+def run_rolling(perceivers, truth, sequences, speeds, n_frames, seed, index, ref, untouched=None):
+    """Marker tallies per (sequence, speed); `untouched` (if given) counts, per tracker, the
+    frames of the sequences with nothing touching (no press, no shear) and those of them
+    with a contact reported (false positives), under "frames" and "contact"."""
     table = {}
     for k, (name, kind) in enumerate(sequences.items()):
         for m, speed in enumerate(speeds):
@@ -387,6 +392,9 @@ def run_rolling(perceivers, truth, sequences, speeds, n_frames, seed, index, ref
                     frame, record = p.process(image)
                     score_index(index[p.name], frame, scene.angle_rad, *ref)
                     score_markers(row[p.name], truth, scene, record)
+                    if untouched is not None and kind.shear == "none" and kind.press_m == 0:
+                        untouched[p.name]["frames"] += 1
+                        untouched[p.name]["contact"] += bool(frame.contact)
             table[(name, speed)] = row
     return table
 
@@ -551,6 +559,7 @@ def main(argv: list[str] | None = None) -> int:
             sections["shallow presses"],
             ref,
         )
+    untouched = {n: {"frames": 0, "contact": 0} for n in TRACKERS}
     rolling = run_rolling(
         perceivers,
         truth,
@@ -560,6 +569,7 @@ def main(argv: list[str] | None = None) -> int:
         args.seed,
         sections["rolling"],
         ref,
+        untouched,
     )
     stress = run_rolling(
         perceivers,
@@ -590,6 +600,11 @@ def main(argv: list[str] | None = None) -> int:
             f"  contact reported on the no-contact frames: RO {false_contacts['RO']}"
             f" NN {false_contacts['NN']} of {args.no_contact}"
         )
+    print(
+        f"  contact reported on the rolling frames with nothing touching: RO"
+        f" {untouched['RO']['contact']} NN {untouched['NN']['contact']} of"
+        f" {untouched['RO']['frames']}"
+    )
     print(
         f"\nBall presses {PRESS_RANGE_M[0] * 1e3:g}-{PRESS_RANGE_M[1] * 1e3:g} mm anywhere on"
         " the gel: depth in the true contact (gain: least-squares seen / true), centroid"

@@ -65,7 +65,7 @@ from perception_shared import (  # the calibration, ground truth and header the 
 
 from trrg_bt.drivers.sim.tactile.camera import shared_renderer
 from trrg_bt.sensors import markers
-from trrg_bt.sensors.pipeline import STAGES, TRACK_THRESHOLD_MM, TactilePipeline
+from trrg_bt.sensors.pipeline import STAGES, TactilePipeline
 
 cv2.setNumThreads(1)
 
@@ -270,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     print(shared_core_note(wall, cpu))
 
     pairs = tracker_pairs(calibration, pool)
-    threshold_px = TRACK_THRESHOLD_MM * calibration.px_per_mm
+    threshold_px = pipeline.track_threshold_px
     track_wall, track_cpu = time_tracker(pairs, threshold_px, args.track_calls)
     sizes = np.array([[len(r), len(c)] for r, c in pairs])
     given = "arrays" if isinstance(pairs[0][0], np.ndarray) else type(pairs[0][0]).__name__

@@ -30,9 +30,10 @@ colour -> slope differs. Depth RMSE is pooled over every contact pixel of the te
   [-128, 128), mean slope of the calibration pixels in each bin (0 for empty bins).
 
 Target: ours <= 100 µm. Also shown: ours with the contact found from the colour difference
-alone (no annotation), and `depth()` wall time per frame at 640x480 and on a 280x450 crop
-(a model calibrated on the crop), median of repeated calls. The process pins itself to CPU 0
-with one BLAS thread. Reports; exits 0 whatever the numbers (1 on an error).
+alone (no annotation): its RMSE, its shape error (each frame's mean error, the offset, taken
+off; target <= 100 µm) and the offsets; and `depth()` wall time per frame at 640x480 and on
+a 280x450 crop (a model calibrated on the crop), median of repeated calls. The process pins
+itself to CPU 0 with one BLAS thread. Reports; exits 0 whatever the numbers (1 on an error).
 
     .venv/bin/python bench/real_gelsight.py [--cache-dir DIR] [--ball-radius-mm 2.0]
 """
@@ -189,8 +190,24 @@ def rmse_um(depth_fn, test: Presses, ball_radius_mm: float) -> tuple[float, list
     return 1000 * float(np.sqrt(squared / count)), per_frame
 
 
+def shape_and_offset_um(
+    depth_fn, test: Presses, ball_radius_mm: float
+) -> tuple[float, float, float, float]:
+    """The depth's shape error (pooled RMSE once each frame's mean error, its offset, is
+    taken off) and the offsets' mean, min and max, in µm; `depth_fn` as for `rmse_um`."""
+    squared, count, offsets = 0.0, 0, []
+    for frame, press in zip(test.frames, ideal_presses(test, ball_radius_mm), strict=True):
+        error_mm = (depth_fn(frame, test.background, press) - press.depth_mm)[press.contact]
+        offsets.append(1000 * float(error_mm.mean()))
+        squared += float(np.sum((error_mm - error_mm.mean()) ** 2))
+        count += error_mm.size
+    shape = 1000 * float(np.sqrt(squared / count))
+    return shape, float(np.mean(offsets)), min(offsets), max(offsets)
+
+
 def evaluate_split(calibration: Presses, testing: Presses, ball_radius_mm: float):
-    """(model, calibration s, ours, naive LUT, ours with the contact from colour) RMSEs."""
+    """(model, calibration s, ours, naive LUT, ours with the contact from colour) RMSEs, and
+    the last's shape error and offsets (`shape_and_offset_um`)."""
     model, calibration_s = calibrated(calibration, ball_radius_mm)
     table = LookupTable(calibration, ball_radius_mm)
     ours = rmse_um(
@@ -208,7 +225,12 @@ def evaluate_split(calibration: Presses, testing: Presses, ball_radius_mm: float
         testing,
         ball_radius_mm,
     )
-    return model, calibration_s, ours, naive, auto
+    auto_shape = shape_and_offset_um(
+        lambda frame, background, press: model.depth(frame, background),
+        testing,
+        ball_radius_mm,
+    )
+    return model, calibration_s, ours, naive, auto, auto_shape
 
 
 def calibrated(presses: Presses, ball_radius_mm: float) -> tuple[PhotometricModel, float]:
@@ -288,7 +310,7 @@ def main(argv: list[str] | None = None) -> int:
     print("Depth RMSE inside the annotated contact vs the ideal sphere (24 test presses each)")
     print(header)
     print("-" * len(header))
-    for split, (_, calibration_s, ours, naive, auto) in results.items():
+    for split, (_, calibration_s, ours, naive, auto, _) in results.items():
         print(
             f"{split:24s} {ours[0]:8.1f} {naive[0]:8.1f} {ours[0] / naive[0]:6.2f}"
             f" {max(ours[1]):10.1f} {max(naive[1]):10.1f} {auto[0]:16.1f} {calibration_s:8.1f}"
@@ -296,8 +318,14 @@ def main(argv: list[str] | None = None) -> int:
     print(
         "auto-contact: the contact taken from the colour threshold alone; it takes in the"
         " gel's sloped skirt\naround the ball, real deformation but no part of the ideal cap,"
-        " so it is informational only."
+        " which sits deeper by it:\nthe shape once each frame's offset is taken off, and the"
+        " offsets (mean error in the contact):"
     )
+    for split, (*_, (shape, offset, low, high)) in results.items():
+        print(
+            f"  {split:10s} shape {shape:6.1f} µm (target <= {TARGET_RMSE_UM:.0f}), offset mean"
+            f" {offset:+6.1f} µm, {low:+.0f} to {high:+.0f} µm over the frames"
+        )
     print()
 
     model = results["even->odd"][0]

@@ -1,7 +1,7 @@
 """Scene perception: the tactile pipeline on the simulator's task scenes, against its truth.
 
 Each case is a task scene and a grip force: the pen and the sphere at 3, 5 and 8 N, the
-cable at 2 and 4 N, the card deck at 4 N. Per case, on a fresh sim backend
+cable at 2 and 4 N, the card deck at 2 and 4 N (its edge pinched). Per case, on a fresh sim backend
 (`harness.make_sim(scene, --seed)`), a `TactileSensor` (the product's: calibration, pipeline
 and all) is attached to each finger; for the card deck the arm first reaches in by
 `DECK_APPROACH_M` at 50 mm/s; both fingers close with the case's force and settle 0.5 s
@@ -19,6 +19,9 @@ Per finger:
 - **centroid**: `frame.contact_centroid_px` against the true depth-weighted centroid (over
   true depth > 0.04 mm), distance in mm on the unwarped image (`px_per_mm`).
 - **normal force**: `frame.normal_force_n` against the capture's `normal_force_n`.
+- **seen**: how many of the frames polled after the settle reported a contact (all of them
+  are touched: the shallowest, a pen at 3 N and the deck's edge at 2 N, should be seen in
+  every one).
 - **shear**: `frame.shear_n` against the capture's `tangential_force_n`, x along the roller
   (u) and y around it (v), N.
 - **baseline, no parallax correction**: the pipeline takes the motion the indentation alone
@@ -41,7 +44,7 @@ Calibration is the product's own: whatever `TactileSensor` loads, from
 `$TRRG_BT_CALIBRATION_DIR` if set, else `~/.cache/trrg-bt/calibration`; if it is missing the
 simulated sensors are calibrated first, once (~25 s), and cached there. `--calibration-dir`
 sets the variable for this run. One thread (BLAS/OpenMP/OpenCV), pinned to CPU 0. Reports;
-exits 0 whatever the numbers (1 on an error). About 15 s for the nine cases.
+exits 0 whatever the numbers (1 on an error). About 20 s for the ten cases.
 
     .venv/bin/python bench/scene_perception.py [--seed 1] [--cases pen sphere ...]
         [--calibration-dir DIR]
@@ -96,6 +99,7 @@ CASES = (
     ("sphere", 8.0),
     ("cable", 2.0),
     ("cable", 4.0),
+    ("card_deck", 2.0),
     ("card_deck", 4.0),
 )
 DEFAULT_SEED = 1
@@ -124,6 +128,8 @@ class Capture:
     seen: Seen
     truth: TactileCapture
     pipeline: TactilePipeline
+    frames_with_contact: int  # of the frames polled after the settle
+    frames: int
 
 
 def run_case(scene: str, force_n: float, seed: int) -> dict[str, Capture]:
@@ -136,12 +142,15 @@ def run_case(scene: str, force_n: float, seed: int) -> dict[str, Capture]:
         move_by(backend, (DECK_APPROACH_M, 0.0, 0.0), speed_m_s=APPROACH_SPEED_M_S)
     grasp(backend, force_n, settle_s=SETTLE_S)
     last: dict[str, Seen] = {}
+    counts = {finger: [0, 0] for finger in FINGERS}  # frames with a contact, frames
 
     def poll(sim: SimBackend) -> None:
         for finger, sensor in sensors.items():
             frame = sensor.poll(sim.clock.now_s())
             if frame is not None and not frame.quality.stale:  # a stale one repeats the last
                 last[finger] = Seen(frame, sensor.pipeline.images.contact_mask)
+                counts[finger][0] += bool(frame.contact)
+                counts[finger][1] += 1
 
     tick(backend, POLL_S, each=poll)
     captures = {}
@@ -150,7 +159,7 @@ def run_case(scene: str, force_n: float, seed: int) -> dict[str, Capture]:
             raise RuntimeError(f"{scene} {force_n:g} N: finger {finger} gave no frame")
         seen = last[finger]
         truth = capture_of(backend, finger, seen.frame.sequence)
-        captures[finger] = Capture(seen, truth, sensors[finger].pipeline)
+        captures[finger] = Capture(seen, truth, sensors[finger].pipeline, *counts[finger])
     return captures
 
 
@@ -228,6 +237,8 @@ class Score:
     shear_true_n: tuple[float, float]
     shear_uncorrected_n: tuple[float, float]
     shear_mismatch_n: float  # max |recomputed corrected - frame.shear_n|
+    frames_with_contact: int  # of the polled frames
+    frames: int
 
     @property
     def depth_ratio(self) -> float:
@@ -279,6 +290,8 @@ def score(scene: str, force_n: float, finger: str, capture: Capture) -> Score:
         ),
         shear_uncorrected_n=uncorrected,
         shear_mismatch_n=mismatch,
+        frames_with_contact=capture.frames_with_contact,
+        frames=capture.frames,
     )
 
 
@@ -325,7 +338,7 @@ def print_depth_table(scores: list[Score]) -> None:
     print("Depth, contact and normal force (seen / true)")
     header = (
         f"{'scene':<10} {'N':>4} {'f':>2} {'peak mm':>13} {'ratio':>6} {'RMSE um':>8}"
-        f" {'centroid mm':>12} {'area mm2':>9} {'normal N':>12} {'ratio':>6}"
+        f" {'centroid mm':>12} {'area mm2':>9} {'normal N':>12} {'ratio':>6} {'seen':>6}"
     )
     print_table(
         header,
@@ -334,6 +347,7 @@ def print_depth_table(scores: list[Score]) -> None:
             f" {s.rmse_um:>8.0f} {s.centroid_mm:>12.2f} {s.area_mm2:>9.1f}"
             f" {s.normal_seen_n:>5.2f}/{s.normal_true_n:<6.2f}"
             f" {ratio(s.normal_seen_n, s.normal_true_n):>6.2f}"
+            f" {f'{s.frames_with_contact}/{s.frames}':>6}"
             for s in scores
         ),
     )
@@ -397,6 +411,12 @@ def print_summary(scores: list[Score], shear: tuple[float, float], wall_s: float
         f" worst {worst_ratio(ratios):.2f} (farthest from 1)"
     )
     print(f"  depth RMSE in the true contact: median {rmse_um:.0f} um")
+    every = sum(s.frames_with_contact == s.frames for s in scores)
+    print(
+        f"  contact seen in every polled frame: {every} of {len(scores)} (case, finger) pairs;"
+        f" in {sum(s.frames_with_contact for s in scores)} of {sum(s.frames for s in scores)}"
+        " frames"
+    )
     print(
         f"  contact centroid error: median {nan_median(centroids):.2f} mm"
         f" ({sum(math.isfinite(c) for c in centroids)} frames with a contact seen and true)"

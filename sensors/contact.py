@@ -15,6 +15,11 @@ import numpy as np
 
 DEFAULT_CONTACT_DEPTH_MM = 0.04  # indentation that counts as contact: ~5x the depth noise
 DEFAULT_MIN_CONTACT_AREA_MM2 = 0.5
+# The centroid weighs the depth above this share of the peak: the contact's core. Slopes read
+# a little off integrate to a tilt that fills one side of the rim and empties the other; a
+# centroid weighted by the whole depth followed it (1.2 mm RMS on the simulated ball
+# presses against 0.9 mm weighted above half the peak).
+CENTROID_DEPTH_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -23,7 +28,7 @@ class ContactFeatures:
 
     found: bool
     mask: np.ndarray  # H x W bool, the contact region
-    centroid_px: tuple[float, float] = (0.0, 0.0)  # (col, row), depth-weighted
+    centroid_px: tuple[float, float] = (0.0, 0.0)  # (col, row), weighted by the core's depth
     area_mm2: float = 0.0
     # rows: unit major and minor axis, (col, row) components
     axes: np.ndarray = field(default_factory=lambda: np.eye(2))
@@ -38,11 +43,12 @@ def contact_features(
     contact_depth_mm: float = DEFAULT_CONTACT_DEPTH_MM,
     min_area_mm2: float = DEFAULT_MIN_CONTACT_AREA_MM2,
 ) -> ContactFeatures:
-    """Contact mask, depth-weighted centroid, area, principal axes (PCA) and volume.
+    """Contact mask, centroid, area, principal axes (PCA) and volume.
 
     The mask keeps the connected regions deeper than `contact_depth_mm` whose area is at
-    least `min_area_mm2` (smaller specks are noise). Axis lengths are those of the
-    ellipse with the same second moments as the mask (4 sqrt(eigenvalue)).
+    least `min_area_mm2` (smaller specks are noise). The centroid weighs each pixel by its
+    depth above `CENTROID_DEPTH_SHARE` of the peak. Axis lengths are those of the ellipse
+    with the same second moments as the mask (4 sqrt(eigenvalue)).
 
     Raises:
         ValueError: a depth map that is not 2-D and finite, or a non-positive scale.
@@ -62,7 +68,10 @@ def contact_features(
     rows, cols = np.nonzero(mask)
     weights = depth[rows, cols].astype(float)
     total = weights.sum()
-    col_c, row_c = float(cols @ weights / total), float(rows @ weights / total)
+    core = np.maximum(weights - CENTROID_DEPTH_SHARE * weights.max(), 0.0)
+    if not core.any():  # a flat contact: every pixel at the peak
+        core = weights
+    col_c, row_c = float(cols @ core / core.sum()), float(rows @ core / core.sum())
     d_col, d_row = cols - cols.mean(), rows - rows.mean()
     covariance = np.cov(np.stack([d_col, d_row])) if rows.size > 1 else np.zeros((2, 2))
     eigenvalues, eigenvectors = np.linalg.eigh(covariance)

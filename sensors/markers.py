@@ -5,8 +5,11 @@ Shear is read from the marker displacement field. While a roller turns, markers 
 enter the image every frame, so matching each marker to its nearest neighbour breaks down at
 large motion and at the edges. `track` is the Random Optimization matcher of the TRRG paper
 (section "Marker Tracking"); `track_nearest` the nearest-neighbour matcher it is compared
-with; `detect` finds the markers; `reference_markers` prepares a reference frame that many
-frames are matched against. numpy, scipy and OpenCV only; no state, no runner needed.
+with; `detect` finds the markers, set from the gel's `MarkerGeometry` (size, pitch,
+darkness) that `measure_geometry` learns from no-contact frames at calibration;
+`reference_markers` prepares a reference frame that many frames are matched against.
+numpy, scipy and OpenCV only; no state (the sampler reuses its lookup tables between calls,
+one set per thread, and leaves them empty), no runner needed.
 
 Coordinates are pixels, (col, row) = (x, y), pixel centres at integer coordinates.
 
@@ -45,12 +48,16 @@ leaves a choice open, or this implementation departs from it:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import threading
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 from scipy.special import expit
+
+from trrg_bt.sensors.calibration import store
 
 # Detection defaults, for unwarped images at 8 px/mm: markers 0.7 mm across (~5.6 px,
 # ~25 px of area), 2 mm apart (~16 px); encoder bars 0.8 mm x 3.5 mm (~180 px).
@@ -60,6 +67,21 @@ DEFAULT_DARKNESS_THRESHOLD = 0.3
 DEFAULT_BACKGROUND_PX = 15
 DEFAULT_MAX_ELONGATION = 2.0
 DEFAULT_MIN_FILL = 0.45
+
+# Detection settings from a measured geometry (`MarkerGeometry.detection_settings`).
+_MIN_BLOB_PX = 2  # fewer pixels above the threshold: noise, whatever the markers' size
+_MIN_AREA_PER_DISC = 0.25
+_MAX_AREA_PER_DISC = 3.6
+_THRESHOLD_PER_DARKNESS = 1 / 3
+_BACKGROUND_PER_DIAMETER = 2.7
+# Measuring the geometry: trial diameters (a geometric series; each trial's area range
+# spans over 3 steps), the darkness a trial detects at, the markers it needs.
+_TRIAL_DIAMETERS_PX = 1.5 * 1.3 ** np.arange(16)  # 1.5-78 px
+_TRIAL_DARKNESS = 0.36  # with settings 1/3 of it: pixels 0.12 dark
+_MIN_MEASURED_MARKERS = 8
+_LATTICE_TOLERANCE = 0.25  # a marker whose nearest neighbour is this near the median pitch
+
+FILE_FORMAT = store.FileFormat("marker geometry", 1, ("diameter_px", "pitch_px", "darkness"))
 
 # Tracking defaults.
 DEFAULT_THRESHOLD_PX = 6.0
@@ -75,7 +97,9 @@ _HALF_SIZE_BACKGROUNDS = 4  # images this many closings across get B at half res
 _DENSE_DRAW_ABOVE = 0.1  # markers this likely to differ from the mode are drawn densely
 _MAX_CONFLICT_ROUNDS = 32
 _PRIOR_SUBSET = 64  # reference markers the motion prior is fitted to
+_SHIFT_EXPLAINS = 0.9  # of the prior pairs: the shift is taken without trying triples
 _PRIOR_ROUNDS = 3  # rounds of matching the subset again around the affine fit, at most
+_NOBODY = np.iinfo(np.int64).max  # "no marker yet" in the first-claimant table
 # Triples of prior pairs for the consensus fit (indices taken modulo the number of pairs).
 _TRIPLES = np.random.default_rng(20240917).integers(0, 1 << 20, (24, 3))
 
@@ -111,13 +135,79 @@ class MarkerTrack:
 # --------------------------------------------------------------------------- detection
 
 
+@dataclass(frozen=True)
+class MarkerGeometry:
+    """How a gel's markers look in its unwarped images: what `measure_geometry` learns from
+    no-contact frames at calibration, and what detection and tracking are set from, so
+    that a gel with other markers (size, pitch, ink) or an image at another scale needs no
+    hand-set parameters.
+
+    Attributes:
+        diameter_px: a marker's width where it is half as dark as at its centre (median).
+        pitch_px: the distance from a marker to the nearest other one (median).
+        darkness: 1 - I / B at a marker's centre, with B the gel around it (median; ~0.9
+            for black ink on the gray coating, less where the ink is thin or blurred).
+    """
+
+    diameter_px: float
+    pitch_px: float
+    darkness: float
+
+    def __post_init__(self) -> None:
+        values = (self.diameter_px, self.pitch_px, self.darkness)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"marker geometry must be finite, got {values}")
+        if not 0 < self.diameter_px < self.pitch_px:
+            raise ValueError(
+                f"marker diameter {self.diameter_px:g} px must be > 0 and under the pitch"
+                f" {self.pitch_px:g} px"
+            )
+        if not 0 < self.darkness <= 1:
+            raise ValueError(f"marker darkness must be in (0, 1], got {self.darkness:g}")
+
+    def detection_settings(self) -> dict[str, float]:
+        """`detect`'s settings for these markers: a closing 2.7 diameters wide, blob areas
+        from a quarter to 3.6 x a marker's disc, a third of its darkness (on this hand's
+        gel, 5.5 px markers 0.92 dark, within 4 % of the DEFAULT_ settings)."""
+        return _detection_settings(self.diameter_px, self.darkness)
+
+    def save(self, path: str | Path) -> Path:
+        return store.save_json(path, FILE_FORMAT, asdict(self))
+
+    @classmethod
+    def load(cls, path: str | Path) -> MarkerGeometry:
+        """Reads a file written by `save`.
+
+        Raises:
+            FileNotFoundError: no such file.
+            CalibrationError: not a marker geometry file, another format version, or
+                values no gel has.
+        """
+        data = store.load_json(path, FILE_FORMAT)
+        try:
+            return cls(*(float(data[name]) for name in FILE_FORMAT.fields))
+        except (TypeError, ValueError) as error:
+            raise store.CalibrationError(f"{path}: {error}") from None
+
+
+def _detection_settings(diameter_px: float, darkness: float) -> dict[str, float]:
+    disc_px = math.pi / 4 * diameter_px**2
+    return {
+        "min_area_px": max(_MIN_BLOB_PX, _MIN_AREA_PER_DISC * disc_px),
+        "max_area_px": _MAX_AREA_PER_DISC * disc_px,
+        "darkness_threshold": darkness * _THRESHOLD_PER_DARKNESS,
+        "background_px": max(3, round(_BACKGROUND_PER_DIAMETER * diameter_px) | 1),
+    }
+
+
 def detect(
     image: np.ndarray,
     *,
-    min_area_px: float = DEFAULT_MIN_AREA_PX,
-    max_area_px: float = DEFAULT_MAX_AREA_PX,
-    darkness_threshold: float = DEFAULT_DARKNESS_THRESHOLD,
-    background_px: int = DEFAULT_BACKGROUND_PX,
+    geometry: MarkerGeometry | None = None,
+    min_area_px: float | None = None,
+    max_area_px: float | None = None,
+    darkness_threshold: float | None = None,
+    background_px: int | None = None,
     max_elongation: float = DEFAULT_MAX_ELONGATION,
     min_fill: float = DEFAULT_MIN_FILL,
     mask: np.ndarray | None = None,
@@ -137,6 +227,9 @@ def detect(
     Args:
         image: H x W x 3 RGB (or BGR: channels are summed) or H x W gray, any scale
             (uint8, uint16 or float).
+        geometry: the gel's markers as calibration measured them; the four settings below
+            that are not given come from it (`MarkerGeometry.detection_settings`), or, with
+            no geometry, from this hand's markers (the DEFAULT_ constants: 0.7 mm at 8 px/mm).
         min_area_px, max_area_px: blob area range in pixels above the threshold.
         darkness_threshold: 0..1; marker ink is ~0.9 dark against the coating.
         background_px: closing diameter; must exceed the marker diameter.
@@ -152,28 +245,60 @@ def detect(
         ValueError: if the image has the wrong shape, holds NaN or inf, or the mask does
             not match it.
     """
+    settings = _settings(geometry, min_area_px, max_area_px, darkness_threshold, background_px)
+    image, mask = _checked_image(image, mask, settings["background_px"])
+    if image.size == 0:
+        return np.zeros((0, 2))
+    darkness = _darkness(_summed_channels(image), int(settings["background_px"]))
+    return _blob_centres(darkness, settings, max_elongation, min_fill, mask, reject_border)
+
+
+def _settings(geometry, min_area_px, max_area_px, darkness_threshold, background_px) -> dict:
+    """The detection settings given, the rest from the geometry (or the defaults)."""
+    if geometry is None:
+        base = {
+            "min_area_px": DEFAULT_MIN_AREA_PX,
+            "max_area_px": DEFAULT_MAX_AREA_PX,
+            "darkness_threshold": DEFAULT_DARKNESS_THRESHOLD,
+            "background_px": DEFAULT_BACKGROUND_PX,
+        }
+    else:
+        base = geometry.detection_settings()
+    given = {
+        "min_area_px": min_area_px,
+        "max_area_px": max_area_px,
+        "darkness_threshold": darkness_threshold,
+        "background_px": background_px,
+    }
+    return {key: base[key] if value is None else value for key, value in given.items()}
+
+
+def _checked_image(image, mask, background_px):
     image = np.asarray(image)
     if image.ndim == 3 and image.shape[2] == 1:
         image = image[..., 0]
     if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] != 3):
         raise ValueError(f"image must be H x W x 3 or H x W, got shape {image.shape}")
     if image.size == 0:
-        return np.zeros((0, 2))
+        return image, mask
     if image.dtype.kind == "f" and not np.all(np.isfinite(image)):
         raise ValueError("image holds NaN or inf pixels; detect() needs finite intensities")
     if image.dtype not in (np.uint8, np.uint16, np.float32, np.float64):
         image = image.astype(np.float32)
     if background_px < 3:
         raise ValueError(f"background_px must be >= 3, got {background_px}")
-    height, width = image.shape[:2]
     if mask is not None:
         mask = np.asarray(mask, dtype=bool)
-        if mask.shape != (height, width):
-            raise ValueError(f"mask shape {mask.shape} does not match image {(height, width)}")
+        if mask.shape != image.shape[:2]:
+            raise ValueError(f"mask shape {mask.shape} does not match image {image.shape[:2]}")
+    return image, mask
 
-    gray = _summed_channels(image)
-    darkness = _darkness(gray, int(background_px))
-    binary = darkness > darkness_threshold
+
+def _blob_centres(darkness, settings, max_elongation, min_fill, mask, reject_border):
+    """The kept blobs' darkness-weighted centres (detect's second half)."""
+    height, width = darkness.shape
+    min_area_px, max_area_px = settings["min_area_px"], settings["max_area_px"]
+    binary = darkness > settings["darkness_threshold"]
     if mask is not None:
         binary &= mask
     # 16-bit labels when they cannot run out (8-connected blobs are at least 2 px apart)
@@ -227,6 +352,111 @@ def detect(
     centre_y = np.bincount(label, weight * row, n_labels)
     kept = np.flatnonzero(keep & (total > 0))
     return np.column_stack([centre_x[kept] / total[kept], centre_y[kept] / total[kept]])
+
+
+def measure_geometry(
+    images: np.ndarray | list[np.ndarray], *, mask: np.ndarray | None = None
+) -> MarkerGeometry:
+    """The markers' size, pitch and darkness in unwarped no-contact frames of one gel.
+
+    The scale is found first: detection is tried with settings for a series of marker
+    diameters (1.5-78 px, at a low darkness), and the diameter whose detections form the
+    most regular lattice (nearest neighbours within 25 % of their median distance) is taken
+    as a first guess. The markers found with it then give the measures: the darkness at
+    each centre, the disc of pixels at least half that dark, the nearest-neighbour
+    distances; medians over every frame, measured once more with the closing the first
+    measure sets.
+
+    Args:
+        images: one frame (H x W x 3 or H x W) or several of the same shape (e.g. a few
+            references spread over a turn).
+        mask: H x W bool, where the gel is (without the encoder band); None: everywhere.
+
+    Raises:
+        ValueError: images of the wrong shape, or no lattice of markers found in them.
+    """
+    frames = [images] if isinstance(images, np.ndarray) and images.ndim <= 3 else list(images)
+    if not frames:
+        raise ValueError("measure_geometry needs at least one image")
+    checked = []
+    for frame in frames:
+        frame, frame_mask = _checked_image(frame, mask, 3)
+        if frame.size == 0:
+            raise ValueError("measure_geometry needs non-empty images")
+        checked.append((_summed_channels(frame), frame_mask))
+    gray, first_mask = checked[0]
+    counts = []
+    for diameter in _TRIAL_DIAMETERS_PX:
+        if diameter * _BACKGROUND_PER_DIAMETER > min(gray.shape) / 2:
+            break
+        settings = _detection_settings(float(diameter), _TRIAL_DARKNESS)
+        counts.append(_lattice_count(_detect_gray(gray, settings, first_mask)))
+    if not counts or max(counts) < _MIN_MEASURED_MARKERS:
+        raise ValueError(
+            f"no lattice of markers found in the image (at most {max(counts, default=0)}"
+            " regular dark dots at any trial size): is the gel in view and lit, and the mask"
+            " on the gel?"
+        )
+    plateau = np.flatnonzero(np.asarray(counts) >= 0.8 * max(counts))
+    diameter = float(_TRIAL_DIAMETERS_PX[int(np.median(plateau))])
+    geometry = None
+    for _ in range(2):
+        diameters, pitches, darkness = [], [], []
+        settings = _detection_settings(diameter, _TRIAL_DARKNESS)
+        for frame_gray, frame_mask in checked:
+            dark = _darkness(frame_gray, int(settings["background_px"]))
+            centres = _blob_centres(
+                dark, settings, DEFAULT_MAX_ELONGATION, DEFAULT_MIN_FILL, frame_mask, True
+            )
+            if len(centres) < 2:
+                continue
+            peak, width = _marker_profiles(dark, centres, diameter)
+            darkness.append(peak)
+            diameters.append(width)
+            pitches.append(cKDTree(centres).query(centres, k=2)[0][:, 1])
+        if not diameters:
+            break
+        diameter = float(np.median(np.concatenate(diameters)))
+        pitch = float(np.median(np.concatenate(pitches)))
+        measured = float(np.clip(np.median(np.concatenate(darkness)), 1e-3, 1.0))
+        geometry = MarkerGeometry(diameter, max(pitch, 1.01 * diameter), measured)
+    if geometry is None:
+        raise ValueError("no markers found in the image to measure")
+    return geometry
+
+
+def _detect_gray(gray, settings, mask) -> np.ndarray:
+    dark = _darkness(gray, int(settings["background_px"]))
+    return _blob_centres(dark, settings, DEFAULT_MAX_ELONGATION, DEFAULT_MIN_FILL, mask, True)
+
+
+def _lattice_count(centres: np.ndarray) -> int:
+    """How many detections have their nearest neighbour near the median such distance."""
+    if len(centres) < 3:
+        return 0
+    nearest = cKDTree(centres).query(centres, k=2)[0][:, 1]
+    typical = float(np.median(nearest))
+    return int(np.count_nonzero(np.abs(nearest - typical) <= _LATTICE_TOLERANCE * typical))
+
+
+def _marker_profiles(darkness, centres, diameter_px):
+    """Each marker's darkness at its centre (the 3 x 3 mean) and its width: the diameter of
+    a disc of the pixels within one guessed diameter that are at least half that dark."""
+    height, width = darkness.shape
+    reach = max(2, math.ceil(diameter_px))
+    offset = np.arange(-reach, reach + 1)
+    d_row, d_col = np.meshgrid(offset, offset, indexing="ij")
+    inside = (d_row**2 + d_col**2 <= reach**2).ravel()
+    d_row, d_col = d_row.ravel()[inside], d_col.ravel()[inside]
+    row = np.rint(centres[:, 1]).astype(np.int64)
+    col = np.rint(centres[:, 0]).astype(np.int64)
+    rows = np.clip(row[:, None] + d_row, 0, height - 1)
+    cols = np.clip(col[:, None] + d_col, 0, width - 1)
+    patch = darkness[rows, cols]
+    near = (np.abs(d_row) <= 1) & (np.abs(d_col) <= 1)
+    peak = patch[:, near].mean(axis=1)
+    area = np.count_nonzero(patch >= 0.5 * peak[:, None], axis=1)
+    return peak, 2.0 * np.sqrt(area / math.pi)
 
 
 def _summed_channels(image: np.ndarray) -> np.ndarray:
@@ -300,6 +530,8 @@ class ReferenceMarkers:
         edges: (E, 2) neighbour pairs (i < n), each once.
         neighbours: (s, M) neighbour indices, padded with the marker's own index.
         incident: (s, M) edge indices, padded with -1.
+        grid_steps: the lattice's grid steps (complex px), worked out on first use and kept
+            (a moved copy from `dataclasses.replace` shares them: they do not move).
     """
 
     xy: np.ndarray
@@ -308,6 +540,7 @@ class ReferenceMarkers:
     edges: np.ndarray
     neighbours: np.ndarray
     incident: np.ndarray
+    grid_steps: list = field(default_factory=list, compare=False, repr=False)
 
     def __len__(self) -> int:
         return len(self.xy)
@@ -333,7 +566,7 @@ def reference_markers(
     if n < 2:
         radius = 0.0 if neighbour_radius_px is None else float(neighbour_radius_px)
         return _reference_from_edges(ref, np.zeros((0, 2), dtype=np.int64), 0.0, radius)
-    tree = cKDTree(ref)
+    tree = cKDTree(ref, balanced_tree=False, compact_nodes=False)  # built for one search
     # One pair search, out to 1.5 x the spacing of a lattice of n markers over this extent.
     span = ref.max(axis=0) - ref.min(axis=0)
     guess = max(math.sqrt(span[0] * span[1] / n), span.max() / n, 1e-6)
@@ -410,13 +643,13 @@ def track(
     if n_cur == 0:
         return _assemble(ref, ref_c, cur_c, np.full(n_ref, -1), k_mismatch, np.zeros(n_ref))
 
-    tree = cKDTree(cur)
+    tree = cKDTree(cur, balanced_tree=False, compact_nodes=False)  # built for a few queries
     predicted = ref_c
     if prior != "none" and ref.spacing_px > 0:
         predicted = _motion_prior(ref, ref_c, cur, cur_c, tree, prior)
     n_cand = int(max_candidates)
     dist, cand = tree.query(
-        np.column_stack([predicted.real, predicted.imag]),
+        _pairs(predicted),
         k=min(n_cand, n_cur),
         distance_upper_bound=search,
     )
@@ -505,11 +738,13 @@ class _Mode:
 
 
 def _points(name: str, xy) -> np.ndarray:
-    points = np.asarray(xy, dtype=np.float64)
+    points = np.ascontiguousarray(xy, dtype=np.float64)  # C order: `_complex` views it
     if points.size == 0:
         return np.zeros((0, 2))
     if points.ndim != 2 or points.shape[1] != 2:
         raise ValueError(f"{name} must be an (N, 2) array of (col, row) px, got {points.shape}")
+    if np.isfinite(points).all():
+        return points
     bad = ~np.isfinite(points).all(axis=1)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
@@ -556,7 +791,15 @@ def _empty_track() -> MarkerTrack:
 
 
 def _complex(xy: np.ndarray) -> np.ndarray:
+    """(n, 2) points as n complex numbers (a view where the points are C-ordered float64)."""
+    if xy.dtype == np.float64 and xy.flags.c_contiguous:
+        return xy.view(np.complex128)[:, 0]
     return xy[:, 0] + 1j * xy[:, 1]
+
+
+def _pairs(values: np.ndarray) -> np.ndarray:
+    """n complex numbers as (n, 2) points (a copy: results must not share memory)."""
+    return np.ascontiguousarray(values, dtype=np.complex128).view(np.float64).reshape(-1, 2).copy()
 
 
 def _reference_from_edges(ref, edges, spacing, radius) -> ReferenceMarkers:
@@ -564,15 +807,16 @@ def _reference_from_edges(ref, edges, spacing, radius) -> ReferenceMarkers:
     source = np.concatenate([edges[:, 0], edges[:, 1]])
     target = np.concatenate([edges[:, 1], edges[:, 0]])
     edge_id = np.tile(np.arange(len(edges)), 2)
-    order = np.argsort(source, kind="stable")
+    # stable: a marker's neighbours in edge order (16-bit keys sort by radix)
+    order = np.argsort(source.astype(np.uint16) if n <= 1 << 16 else source, kind="stable")
     source, target, edge_id = source[order], target[order], edge_id[order]
     degree = np.bincount(source, minlength=n)
     width = max(int(degree.max()) if n else 0, 1)
     rank = np.arange(len(source)) - np.repeat(np.cumsum(degree) - degree, degree)
     neighbours = np.repeat(np.arange(n)[:, None], width, axis=1)
-    neighbours[source, rank] = target
+    neighbours.ravel()[source * width + rank] = target
     incident = np.full((n, width), -1)
-    incident[source, rank] = edge_id
+    incident.ravel()[source * width + rank] = edge_id
     return ReferenceMarkers(ref, spacing, radius, edges, neighbours, incident)
 
 
@@ -609,9 +853,7 @@ def _motion_prior(ref: ReferenceMarkers, ref_c, cur, cur_c, tree, prior) -> np.n
         predicted = _apply_affine(fit, ref.xy[subset])
         if np.mean(np.abs(predicted[found] - cur_c[nearest[found]]) < inlier_px) >= 0.8:
             break
-        _, nearest = tree.query(
-            np.column_stack([predicted.real, predicted.imag]), k=1, distance_upper_bound=gate
-        )
+        _, nearest = tree.query(_pairs(predicted), k=1, distance_upper_bound=gate)
         found = nearest < len(cur)
         target = cur_c[nearest[found]]
         inlier = np.abs(target - predicted[found]) < inlier_px
@@ -622,10 +864,11 @@ def _motion_prior(ref: ReferenceMarkers, ref_c, cur, cur_c, tree, prior) -> np.n
 
 def _consensus_affine(source, target, moved, shift, inlier_px, spacing_px) -> np.ndarray:
     """The pairs explained (to `inlier_px`) by whichever explains most: the shift, or an
-    affine map through one of `_PRIOR_TRIPLES` fixed pseudo-random triples of pairs."""
+    affine map through one of `_PRIOR_TRIPLES` fixed pseudo-random triples of pairs. The
+    triples are not tried where the shift alone explains nine pairs in ten."""
     best = np.abs(moved - shift) < inlier_px
     m = len(source)
-    if m < 6:
+    if m < 6 or np.count_nonzero(best) >= _SHIFT_EXPLAINS * m:  # the refit does the rest
         return best
     triple = _TRIPLES[:, :3] % m
     design = np.stack([np.ones((len(triple), 3)), source[triple, 0], source[triple, 1]], axis=2)
@@ -647,6 +890,17 @@ def _nearest_lattice_alternative(ref: ReferenceMarkers, ref_c, predicted) -> np.
     mean = complex(np.mean(predicted - ref_c))
     if abs(mean) < 0.4 * ref.spacing_px or len(ref.edges) == 0:
         return predicted
+    steps = _grid_steps(ref, ref_c)
+    if not steps:
+        return predicted
+    step = min(steps, key=lambda candidate: abs(mean + candidate))
+    return predicted + step if abs(mean + step) < abs(mean) else predicted
+
+
+def _grid_steps(ref: ReferenceMarkers, ref_c) -> list[complex]:
+    """The grid steps of `_nearest_lattice_alternative`, kept in `ref.grid_steps`."""
+    if ref.grid_steps:
+        return ref.grid_steps[0]
     offset = ref_c[ref.edges[:, 1]] - ref_c[ref.edges[:, 0]]
     offset = np.concatenate([offset, -offset])
     offset = offset[np.abs(np.abs(offset) - ref.spacing_px) < 0.15 * ref.spacing_px]
@@ -656,10 +910,8 @@ def _nearest_lattice_alternative(ref: ReferenceMarkers, ref_c, predicted) -> np.
         complex(_median(offset.real[sector == k]), _median(offset.imag[sector == k]))
         for k in np.flatnonzero(count >= 0.1 * len(offset))
     ]
-    if not steps:
-        return predicted
-    step = min(steps, key=lambda candidate: abs(mean + candidate))
-    return predicted + step if abs(mean + step) < abs(mean) else predicted
+    ref.grid_steps.append(steps)
+    return steps
 
 
 def _median(values: np.ndarray) -> float:
@@ -674,7 +926,7 @@ def _robust_affine(source, target_c, inlier, spacing_px):
     once more with Cauchy weights (1.5 px) on all. Returns (centre, target centre, the
     2 complex coefficients) or None if the pairs do not fix it (too few, too clustered)."""
     weight = np.where(inlier, 1.0, 1e-3)
-    for _ in range(2):
+    for refit in (False, True):
         total = weight.sum()
         if np.count_nonzero(weight > 0.5) < 6:
             return None
@@ -688,6 +940,8 @@ def _robust_affine(source, target_c, inlier, spacing_px):
             return None
         bx, by = weight @ (x * t), weight @ (y * t)
         coef = ((syy * bx - sxy * by) / det, (sxx * by - sxy * bx) / det)
+        if refit:
+            break
         residual = aim + x * coef[0] + y * coef[1] - target_c
         weight = 1.0 / (1.0 + (residual.real**2 + residual.imag**2) / 2.25)
     return centre, aim, coef
@@ -716,16 +970,16 @@ def _assemble(ref: ReferenceMarkers, ref_c, cur_c, match, k_mismatch, prior_c) -
     match = np.asarray(match, dtype=np.int64)
     matched = match >= 0
     disp = np.where(matched, cur_c[np.maximum(match, 0)] if len(cur_c) else 0, 0) - ref_c
-    prior_c = np.broadcast_to(np.asarray(prior_c, dtype=complex), ref_c.shape)
+    prior_c = np.asarray(prior_c, dtype=complex)  # (s,): every caller gives one a marker
     disp = _fill(disp, matched, ref.neighbours, prior_c)
     smooth = 2.0 * float(np.abs(disp[ref.edges[:, 0]] - disp[ref.edges[:, 1]]).sum())
     return MarkerTrack(
         match=match,
-        displacement_px=np.column_stack([disp.real, disp.imag]),
+        displacement_px=_pairs(disp),
         matched=matched,
         loss=smooth + float(k_mismatch) * int(np.count_nonzero(~matched)),
         smoothness_loss=smooth,
-        prior_displacement_px=np.column_stack([prior_c.real, prior_c.imag]),
+        prior_displacement_px=_pairs(prior_c),
     )
 
 
@@ -747,11 +1001,16 @@ def _random_optimization(p: _Problem, n_samples: int, rng) -> np.ndarray:
     edge[:-1] = np.abs(disp[p.ref.edges[:, 0]] - disp[p.ref.edges[:, 1]])
     mode = _Mode(slot, matched, owner, disp, edge, slot_disp)
 
-    draws = _draw_deviations(p.probability, slot, row_base, n_samples, rng)
-    # Each sample's random order: a random ranking of the markers, rotated per sample.
-    order = _Order(rng.permutation(n_ref), rng.integers(0, n_ref, n_samples))
-    _one_to_one(p, mode, draws, order, rng)
-    best = int(np.argmin(_loss_change(p, mode, draws)))
+    try:
+        draws = _draw_deviations(p.probability, slot, row_base, n_samples, rng)
+        # Each sample's random order: a random ranking of the markers, rotated per sample.
+        order = _Order(rng.permutation(n_ref), rng.integers(0, n_ref, n_samples))
+        _one_to_one(p, mode, draws, order, rng)
+        best = int(np.argmin(_loss_change(p, mode, draws)))
+        draws.release()
+    except BaseException:
+        _SCRATCH.discard()
+        raise
     chosen = draws.sample == best
     slot = slot.copy()
     slot[draws.marker[chosen]] = draws.slot[chosen]
@@ -778,13 +1037,41 @@ def _mode_slots(probability, cand_flat, row_base, n_cur) -> np.ndarray:
         weight.ravel()[row_base[losers] + slot[losers]] = 0.0
 
 
+class _ScratchTables(threading.local):
+    """Lookup tables of samples x markers, kept between calls (one set per thread) and
+    handed out filled with their fill value: allocating ~1 MB afresh each call costs more
+    in page faults than the sampling does. Whoever writes entries restores them."""
+
+    def __init__(self) -> None:
+        self.tables: dict[str, np.ndarray] = {}
+
+    def table(self, name: str, size: int, dtype, fill) -> np.ndarray:
+        table = self.tables.get(name)
+        if table is None or len(table) < size:
+            table = np.full(size, fill, dtype=dtype)
+            self.tables[name] = table
+        return table
+
+    def discard(self) -> None:
+        """Forget every table (after a call stopped half-way and left entries behind)."""
+        self.tables.clear()
+
+
+_SCRATCH = _ScratchTables()
+
+
 class _Draws:
     """The draws that differ from the mode: entry k says that in sample `sample[k]`,
     marker `marker[k]` took slot `slot[k]`. `at[sample * s + marker]` is the entry's
-    index, -1 where the sample keeps the mode's choice."""
+    index, -1 where the sample keeps the mode's choice (a scratch table: `release` it)."""
 
-    def __init__(self, sample, marker, slot, at, n_ref):
+    def __init__(self, sample, marker, slot, at, n_ref, n_samples):
         self.sample, self.marker, self.slot, self.at, self.n_ref = sample, marker, slot, at, n_ref
+        self.n_samples = n_samples
+
+    def release(self) -> None:
+        """The scratch table back to all -1."""
+        self.at[self.sample * self.n_ref + self.marker] = -1
 
     def add(self, sample, marker, slot) -> np.ndarray:
         """New entries (for pairs that have none); returns their indices."""
@@ -817,27 +1104,25 @@ def _draw_deviations(probability, mode_slot, row_base, n_samples, rng) -> _Draws
     # A marker's few differing samples are drawn with replacement and a repeat (chance
     # ~count^2 / 2 n_samples) merged: a negligible loss of draws.
     keys.append(
-        rng.integers(0, n_samples, int(count.sum())) * n_ref + np.repeat(row_base // width, count)
+        rng.integers(0, n_samples, int(count.sum())) * n_ref + np.repeat(np.arange(n_ref), count)
     )
     keys = np.concatenate(keys)
-    at = np.full(n_samples * n_ref, -1, dtype=np.int64)
-    at[keys] = np.arange(len(keys))
-    keys = keys[at[keys] == np.arange(len(keys))]  # one of each repeat survives
-    at[keys] = np.arange(len(keys))
+    at = _SCRATCH.table("entry", n_samples * n_ref, np.int64, -1)
+    index = np.arange(len(keys))
+    at[keys] = index
+    keys = keys[at[keys] == index]  # one of each repeat survives
+    at[keys] = index[: len(keys)]
     sample, marker = np.divmod(keys, n_ref)
     weight = np.take(probability, marker, axis=0)
     weight.ravel()[np.arange(len(marker)) * width + mode_slot[marker]] = 0.0
-    return _Draws(sample, marker, _draw_slots(weight, rng), at, n_ref)
+    return _Draws(sample, marker, _draw_slots(weight, rng), at, n_ref, n_samples)
 
 
 def _draw_slots(weight, rng) -> np.ndarray:
     """One categorical draw per row of (unnormalised) slot weights."""
     cum = np.cumsum(weight, axis=1)
     u = rng.random(len(weight)) * cum[:, -1]
-    slot = (u >= cum[:, 0]).astype(np.int64)
-    for column in range(1, weight.shape[1] - 1):
-        slot += u >= cum[:, column]
-    return slot
+    return np.count_nonzero(u[:, None] >= cum[:, :-1], axis=1).astype(np.int64)
 
 
 def _unique(keys: np.ndarray) -> np.ndarray:
@@ -878,9 +1163,10 @@ def _one_to_one(p: _Problem, mode: _Mode, draws: _Draws, order: _Order, rng) -> 
     t_r = np.concatenate([ci, owner[held]])
     t_key = t_s * per_sample + np.concatenate([cj, cj[held]])
     place = order.place(t_s, t_r)
-    first = np.full(len(order.offset) * per_sample, n_ref)
+    first = _SCRATCH.table("first", len(order.offset) * per_sample, np.int64, _NOBODY)
     np.minimum.at(first, t_key, place)
     lost = np.flatnonzero(first[t_key] != place)
+    first[t_key] = _NOBODY
     if len(lost) == 0:
         return
     # Losing holders become differing draws ("no match" until drawn again), once each.
@@ -894,9 +1180,9 @@ def _one_to_one(p: _Problem, mode: _Mode, draws: _Draws, order: _Order, rng) -> 
         redo, rj = redo[rj < n_cur], rj[rj < n_cur]
         key = draws.sample[redo] * per_sample + rj
         place = order.place(draws.sample[redo], draws.marker[redo])
-        first[key] = n_ref
         np.minimum.at(first, key, place)
         redo = redo[first[key] != place]
+        first[key] = _NOBODY
         if len(redo) == 0:
             break
     else:  # out of rounds: the last losers go unmatched, which always fits
@@ -912,23 +1198,25 @@ def _redraw(p: _Problem, mode: _Mode, draws: _Draws, redo, rng) -> None:
     per_sample = n_cur + 1
     ej = p.cand_ext.ravel()[draws.marker * width + draws.slot]
     ej[redo] = n_cur
-    taken = np.zeros(len(draws.at) // n_ref * per_sample, dtype=bool)
-    taken[draws.sample * per_sample + ej] = True
-    taken[np.arange(n_cur, len(taken), per_sample)] = True  # padding: never free
+    claimed = draws.sample * per_sample + ej
+    taken = _SCRATCH.table("taken", draws.n_samples * per_sample, bool, False)
+    taken[claimed] = True
     ls, lr = draws.sample[redo], draws.marker[redo]
     cand = p.cand_ext[lr, :-1]
     owner = mode.owner[cand]
     has_entry = draws.at[ls[:, None] * n_ref + np.maximum(owner, 0)] >= 0
     held = (owner >= 0) & (owner != lr[:, None]) & ~has_entry
+    held |= taken[ls[:, None] * per_sample + cand] | (cand == n_cur)  # padding: never free
+    taken[claimed] = False
     weight = np.take(p.probability, lr, axis=0)
-    weight[:, :-1] *= ~(taken[ls[:, None] * per_sample + cand] | held)
+    weight[:, :-1] *= ~held
     draws.slot[redo] = _draw_slots(weight, rng)
 
 
 def _loss_change(p: _Problem, mode: _Mode, draws: _Draws) -> np.ndarray:
     """Each sample's loss minus the mode's, from the edges its differing draws touch."""
     n_ref, width = p.probability.shape
-    n_samples = len(draws.at) // n_ref
+    n_samples = draws.n_samples
     ref = p.ref
     es, ei = draws.sample, draws.marker
     flat = ei * width + draws.slot

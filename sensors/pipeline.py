@@ -26,14 +26,17 @@ from trrg_bt.sensors import markers
 from trrg_bt.sensors.calibration.directory import SensorCalibration
 from trrg_bt.sensors.contact import ContactFeatures, contact_features, contact_from_markers
 from trrg_bt.sensors.parallax import ParallaxField
-from trrg_bt.sensors.roller_print import MARKER_PITCH_MM, encoder_columns, gel_region
+from trrg_bt.sensors.reference import measure_marker_geometry
+from trrg_bt.sensors.roller_print import encoder_columns, gel_region
 from trrg_bt.sensors.shear import ShearFeatures, shear_features
 from trrg_bt.sensors.transient import ShearTransientDetector
 from trrg_bt.sensors.unwarp import Unwarper
 
 MIN_MARKER_FRACTION = 0.5  # of the reference's markers matched, else too_few_markers
 SHEAR_CORE_RADIUS_MM = 3.0  # shear is the mean displacement this close to the contact centre
-TRACK_THRESHOLD_MM = 0.6  # the tracker's T: displacements up to ~half a marker pitch
+# The tracker's T, in marker pitches (0.6 mm on this hand's 2 mm grid): displacements up
+# to ~half a pitch are matched.
+TRACK_THRESHOLD_PER_PITCH = 0.3
 STAGES = ("unwarp", "reference", "depth", "markers", "track", "contact", "features")
 
 
@@ -102,6 +105,12 @@ class TactilePipeline:
         self.encoder_columns = encoder_columns(self.px_per_mm)
         self.region = gel_region(self.unwarper.visible_mask, self.px_per_mm)
         self._region_u8 = self.region.view(np.uint8)
+        # the gel's markers as calibrated (measured from the references if the calibration
+        # predates markers.json); detection and the tracker's T follow them
+        self.marker_geometry = calibration.markers or measure_marker_geometry(
+            calibration.reference, self.region
+        )
+        self.track_threshold_px = TRACK_THRESHOLD_PER_PITCH * self.marker_geometry.pitch_px
 
     def process(self, image: np.ndarray, capture_time_s: float, sequence: int, finger: str):
         """One raw frame (H x W x 3 uint8 RGB, the calibrated size) to a TactileFrame.
@@ -119,9 +128,10 @@ class TactilePipeline:
         background = table.background(match)
         clock.lap(self.times, "reference")
         measured = cv2.copyTo(unwarped, self._region_u8, background.copy())
-        depth_mm, depth_window = self.calibration.photometric.depth_and_window(measured, background)
+        photometric = self.calibration.photometric
+        depth_mm, depth_window = photometric.depth_and_window(measured, background, shallow=False)
         clock.lap(self.times, "depth")
-        current = markers.detect(unwarped, mask=self.region)
+        current = markers.detect(unwarped, mask=self.region, geometry=self.marker_geometry)
         # the reference's markers where the frame's would be without contact
         prepared = self._markers_of(match.index)
         reference = prepared.xy + np.array([0.0, match.row_offset_px])
@@ -130,16 +140,20 @@ class TactilePipeline:
         track = self.tracker(
             prepared,
             current,
-            threshold_px=TRACK_THRESHOLD_MM * self.px_per_mm,
+            threshold_px=self.track_threshold_px,
             samples=self.tracker_samples,
             seed=self.seed + sequence,
         )
         clock.lap(self.times, "track")
         contact = self._depth_contact(depth_mm, depth_window)
         if not contact.found:  # a light, sliding touch may show only in the markers
+            pitch_mm = self.marker_geometry.pitch_px / self.px_per_mm
             contact = contact_from_markers(
-                reference, track.displacement_px, depth_mm.shape, self.px_per_mm, MARKER_PITCH_MM
+                reference, track.displacement_px, depth_mm.shape, self.px_per_mm, pitch_mm
             )
+        if not contact.found:  # too shallow for both: seeded from the wide colour change
+            depth_mm, depth_window = photometric.shallow_depth_and_window(measured, background)
+            contact = self._depth_contact(depth_mm, depth_window)
         clock.lap(self.times, "contact")
         frame = self._frame(
             finger, capture_time_s, sequence, match, contact, depth_mm, reference, track
@@ -252,7 +266,7 @@ class TactilePipeline:
         """The reference image's markers and their neighbourhoods (once per reference)."""
         if index not in self._reference_markers:
             image = self.calibration.reference.images[index]
-            detected = markers.detect(image, mask=self.region)
+            detected = markers.detect(image, mask=self.region, geometry=self.marker_geometry)
             self._reference_markers[index] = markers.reference_markers(detected)
         return self._reference_markers[index]
 

@@ -54,6 +54,7 @@ import numpy as np
 
 from trrg_bt.sensors.calibration import store
 from trrg_bt.sensors.calibration.store import CalibrationError
+from trrg_bt.sensors.markers import MarkerGeometry, measure_geometry
 
 FORMAT_VERSION = 1
 DEFAULT_ENCODER_BITS = 127  # bars around the roller (a maximal-length sequence)
@@ -74,6 +75,7 @@ _REFINE_TOLERANCE_PX = 2e-3
 _CANDIDATE_PLACES = 4  # places on the roller aligned per lookup
 _RIVALS = 8  # more candidates the confidence compares with, best coarse cost first
 _TIE_PX = 0.25  # a neighbour predicted this close to as near is aligned to, to decide
+_GEOMETRY_REFERENCES = 8  # references, spread over the turn, the markers are measured in
 
 
 FILE_FORMAT = store.FileFormat(
@@ -704,6 +706,23 @@ def _band_cells(
     sums = np.add.reduceat(band, starts, axis=1)
     widths = np.diff(starts, append=columns[1] - columns[0]).astype(np.float32)
     return sums / widths
+
+
+def measure_marker_geometry(table: ReferenceTable, region: np.ndarray) -> MarkerGeometry:
+    """The gel's marker size, pitch and darkness (`markers.measure_geometry`), measured in
+    a few of the table's no-contact references spread over the turn.
+
+    Args:
+        region: H x W bool, where the references show gel (e.g. `roller_print.gel_region`).
+    Raises:
+        ValueError: the references show no lattice of markers in `region`.
+    """
+    step = max(1, len(table) // _GEOMETRY_REFERENCES)
+    images = [table.images[k] for k in range(0, len(table), step)][:_GEOMETRY_REFERENCES]
+    try:
+        return measure_geometry(images, mask=region)
+    except ValueError as error:
+        raise ValueError(f"the reference frames' markers cannot be measured: {error}") from None
 
 
 # --- 1-D registration along rows ----------------------------------------------------------

@@ -126,3 +126,18 @@ def test_stiffness_fits_a_slope_through_the_origin():
         fit_through_origin(np.array([0.1]), np.array([1.0]), "k")
     with pytest.raises(ValueError, match="non-positive"):
         fit_through_origin(x, -x, "k")
+
+
+def test_the_centroid_follows_the_contact_core_not_a_tilt_of_its_rim():
+    """Slopes read a little off integrate to a tilt: a shallow shelf on one side of the
+    press. The centroid stays on the ball; depth-weighted over the whole map it would
+    move ~0.9 mm towards the shelf."""
+    depth = cap_depth((250, 450), (210.0, 120.0), 4.0, 0.8)
+    rows, cols = np.indices(depth.shape, dtype=float)
+    shelf = (cols > 210) & (cols < 260) & (np.abs(rows - 120) < 25)
+    depth = np.where(shelf, np.maximum(depth, 0.15), depth)
+    found = contact_features(depth, PX_PER_MM)
+    assert found.centroid_px == pytest.approx((210.0, 120.0), abs=0.5)  # 0.06 mm
+    weights = depth * found.mask
+    whole = (cols * weights).sum() / weights.sum()
+    assert whole - 210.0 > 5.0  # what the whole depth gives

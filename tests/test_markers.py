@@ -3,11 +3,14 @@ against the nearest-neighbour baseline on synthetic marker grids with known moti
 
 from __future__ import annotations
 
+import threading
+
 import cv2
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from trrg_bt.sensors import markers
 from trrg_bt.sensors.markers import (
     MarkerTrack,
     ReferenceMarkers,
@@ -218,6 +221,37 @@ def test_a_prepared_reference_gives_the_same_result():
     assert a.loss == b.loss
     with pytest.raises(ValueError, match="pass it there"):
         track(prepared, cur, neighbour_radius_px=20.0)
+
+
+def test_a_call_is_the_same_whatever_ran_before_it_and_in_any_thread():
+    """The sampler's lookup tables are kept between calls: none may leak into the next."""
+    rng = np.random.default_rng(31)
+    problems = [frame_pair(rng, combined(uniform((7.0, 2.0)), rotation(1.5)))[:2]]
+    problems.append(frame_pair(rng, shear_bump(4.5))[:2])
+    small_ref, small_cur = problems[1]
+    problems.append((small_ref[:40], small_cur[:60]))  # fewer markers, smaller tables
+    alone = [track(ref, cur, seed=k) for k, (ref, cur) in enumerate(problems)]
+    for k, (ref, cur) in reversed(list(enumerate(problems))):
+        assert np.array_equal(track(ref, cur, seed=k).match, alone[k].match)
+    tables = markers._SCRATCH.tables  # all back to their fill values between calls
+    assert set(tables) == {"entry", "first", "taken"}
+    assert (tables["entry"] == -1).all() and not tables["taken"].any()
+    assert (tables["first"] == np.iinfo(np.int64).max).all()
+    results: dict[int, list] = {0: [], 1: []}
+
+    def repeat(worker: int) -> None:
+        for _ in range(5):
+            for k, (ref, cur) in enumerate(problems):
+                results[worker].append(track(ref, cur, seed=k).match)
+
+    threads = [threading.Thread(target=repeat, args=(w,)) for w in results]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for worker in results.values():
+        for k, match in enumerate(worker):
+            assert np.array_equal(match, alone[k % len(problems)].match)
 
 
 def test_the_papers_form_without_a_motion_prior_handles_small_motion():

@@ -288,3 +288,28 @@ def test_measuring_another_image_size_is_rejected(sensor):
         model.depth(frame, background[:, :150])
     with pytest.raises(ValueError, match=r"contact_mask shape \(10, 10\) does not match"):
         model.depth(frame, background, np.ones((10, 10), bool))
+
+
+def test_a_press_too_shallow_for_the_threshold_is_seeded_from_the_wide_change(sensor):
+    """A broad, gentle press (a 12 mm ball, rim slopes 0.1) changes no pixel by the colour
+    threshold, but its change averaged over a wide box stands out: it has a depth."""
+    model, background, _, _ = sensor
+    press = ball_press(SHAPE, (64.0, 60.0), 30.0, 12.0, MM_PER_PX)
+    frame = render(press.slope_x, press.slope_y, np.random.default_rng(5))
+    assert not model.contact(frame, background).any()  # the threshold alone sees nothing
+    depth_mm = model.depth(frame, background)
+    assert depth_mm[press.contact].mean() > 0.5 * press.depth_mm[press.contact].mean()
+    assert np.all(depth_mm[~press.contact] < 0.5 * press.depth_mm.max())
+    # the pipeline asks for the seed apart, after the markers
+    _, window = model.depth_and_window(frame, background, shallow=False)
+    assert window is None
+    seeded_mm, window = model.shallow_depth_and_window(frame, background)
+    assert window is not None
+    np.testing.assert_array_equal(seeded_mm, depth_mm)
+
+
+def test_the_seed_threshold_is_calibrated_and_saved(sensor, tmp_path):
+    model, *_ = sensor
+    assert model.seed_threshold >= 2.5  # the floor: never below a good camera's noise
+    loaded = PhotometricModel.load(model.save(tmp_path / "gel.npz"))
+    assert loaded.seed_threshold == model.seed_threshold

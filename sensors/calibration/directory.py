@@ -2,18 +2,20 @@
 there, and the whole set checked (cheaply) or loaded, with the command to run when a file
 is missing or was made for other hardware.
 
-A sensor's calibration is four files in one directory per finger (each written and read
+A sensor's calibration is five files in one directory per finger (each written and read
 through `store`), plus the unwarp scale they were made at (settings.json):
 
     camera.npz       intrinsics, distortion, stator pose    (trrg-calibrate camera)
     reference.npz    no-contact references by encoder band  (trrg-calibrate reference)
+    markers.json     the gel's marker size, pitch, darkness (trrg-calibrate reference)
     photometric.npz  colour -> gradient model               (trrg-calibrate photometric)
     stiffness.json   gel normal and shear stiffness          (trrg-calibrate photometric)
 
 under `<root>/<backend>/<sensor id>/<finger>/`, with <root> `$TRRG_BT_CALIBRATION_DIR` or
 `~/.cache/trrg-bt/calibration`. The sensor id names the physical sensor (for the
 simulator, a fingerprint of its optics), so files made for one sensor are never applied
-to another.
+to another. A directory made before markers.json existed still loads: `markers` is then
+None, and the pipeline measures the geometry from the reference table itself.
 """
 
 from __future__ import annotations
@@ -25,11 +27,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from trrg_bt.sensors import forces, reference
+from trrg_bt.sensors import forces, markers, reference
 from trrg_bt.sensors.calibration import camera, store
 from trrg_bt.sensors.calibration.camera import CameraCalibration
 from trrg_bt.sensors.calibration.store import CalibrationError
 from trrg_bt.sensors.forces import GelStiffness
+from trrg_bt.sensors.markers import MarkerGeometry
 from trrg_bt.sensors.photometric import model
 from trrg_bt.sensors.photometric.model import PhotometricModel
 from trrg_bt.sensors.reference import ReferenceTable
@@ -40,6 +43,7 @@ CAMERA_FILE = "camera.npz"
 REFERENCE_FILE = "reference.npz"
 PHOTOMETRIC_FILE = "photometric.npz"
 STIFFNESS_FILE = "stiffness.json"
+MARKERS_FILE = "markers.json"
 SETTINGS_FILE = "settings.json"
 UNWARP_PX_PER_MM = 8.0  # the unwarped image's scale, both ways
 
@@ -58,6 +62,9 @@ _FILES = (
     _StageFile(PHOTOMETRIC_FILE, "photometric", model.FILE_FORMAT, PhotometricModel.load),
     _StageFile(STIFFNESS_FILE, "photometric", forces.FILE_FORMAT, GelStiffness.load),
 )
+
+
+_MARKERS = _StageFile(MARKERS_FILE, "reference", markers.FILE_FORMAT, MarkerGeometry.load)
 
 
 class CalibrationMissing(CalibrationError):
@@ -86,6 +93,7 @@ class SensorCalibration:
     reference: ReferenceTable
     photometric: PhotometricModel
     stiffness: GelStiffness
+    markers: MarkerGeometry | None = None  # None: made before the geometry was stored
     px_per_mm: float = UNWARP_PX_PER_MM
 
     @classmethod
@@ -97,11 +105,14 @@ class SensorCalibration:
                 `trrg-calibrate` command that makes it.
         """
         loaded = [_usable(directory, file, backend, file.load) for file in _FILES]
+        geometry = None
+        if (directory / MARKERS_FILE).exists():
+            geometry = _usable(directory, _MARKERS, backend, MarkerGeometry.load)
         px_per_mm = UNWARP_PX_PER_MM
         settings = directory / SETTINGS_FILE
         if settings.exists():
             px_per_mm = float(json.loads(settings.read_text()).get("px_per_mm", px_per_mm))
-        return cls(finger, *loaded, px_per_mm)
+        return cls(finger, *loaded, geometry, px_per_mm)
 
     @staticmethod
     def check(directory: Path, backend: str) -> None:
@@ -113,6 +124,8 @@ class SensorCalibration:
         """
         for file in _FILES:
             _usable(directory, file, backend, lambda path, form=file.form: store.check(path, form))
+        if (directory / MARKERS_FILE).exists():
+            _usable(directory, _MARKERS, backend, lambda path: store.check(path, _MARKERS.form))
 
 
 def _usable(directory: Path, file: _StageFile, backend: str, read: Callable[[Path], Any]):

@@ -41,8 +41,8 @@ from trrg_bt.sensors.parallax import ParallaxField
 from trrg_bt.sensors.photometric.fitting import calibrate as calibrate_photometric_model
 from trrg_bt.sensors.photometric.marker_fill import marker_mask
 from trrg_bt.sensors.photometric.model import PhotometricModel
-from trrg_bt.sensors.pipeline import SHEAR_CORE_RADIUS_MM
-from trrg_bt.sensors.reference import ReferenceTable
+from trrg_bt.sensors.pipeline import SHEAR_CORE_RADIUS_MM, TRACK_THRESHOLD_PER_PITCH
+from trrg_bt.sensors.reference import ReferenceTable, measure_marker_geometry
 from trrg_bt.sensors.roller_print import encoder_columns, gel_region
 from trrg_bt.sensors.shear import shear_features
 from trrg_bt.sensors.unwarp import Unwarper
@@ -362,9 +362,11 @@ def contact_shear_mm(
     measured = np.where(region[..., None], unwarped, background)
     depth_mm = model.depth(measured, background)
     mask = depth_mm > 0.05
-    reference = markers.detect(background, mask=region)
-    current = markers.detect(unwarped, mask=region)
-    track = markers.track(reference, current, threshold_px=0.6 * px_per_mm)
+    geometry = measure_marker_geometry(table, region)
+    reference = markers.detect(background, mask=region, geometry=geometry)
+    current = markers.detect(unwarped, mask=region, geometry=geometry)
+    threshold_px = TRACK_THRESHOLD_PER_PITCH * geometry.pitch_px
+    track = markers.track(reference, current, threshold_px=threshold_px)
     contact = contact_features(np.where(mask, 1.0, 0.0), px_per_mm, 0.5)
     loaded_px = track.displacement_px - parallax.displacement_px(reference, depth_mm)
     features = shear_features(

@@ -22,6 +22,7 @@ from trrg_bt.sensors.calibration import procedures
 from trrg_bt.sensors.calibration.camera import CameraCalibration
 from trrg_bt.sensors.calibration.directory import (
     CAMERA_FILE,
+    MARKERS_FILE,
     PHOTOMETRIC_FILE,
     REFERENCE_FILE,
     STAGES,
@@ -33,7 +34,8 @@ from trrg_bt.sensors.calibration.directory import (
 )
 from trrg_bt.sensors.forces import GelStiffness
 from trrg_bt.sensors.photometric.model import PhotometricModel
-from trrg_bt.sensors.reference import ReferenceTable
+from trrg_bt.sensors.reference import ReferenceTable, measure_marker_geometry
+from trrg_bt.sensors.roller_print import gel_region
 from trrg_bt.sensors.unwarp import Unwarper
 
 
@@ -106,7 +108,17 @@ def calibrate(
         tables = measure.references(unwarpers, px_per_mm)
         for finger, table in tables.items():
             table.save(dirs[finger] / REFERENCE_FILE)
-            report(f"  {finger}: {len(table)} references")
+            region = gel_region(unwarpers[finger].visible_mask, px_per_mm)
+            try:
+                geometry = measure_marker_geometry(table, region)
+            except ValueError as error:
+                raise procedures.ProcedureError(f"finger {finger}: {error}") from None
+            geometry.save(dirs[finger] / MARKERS_FILE)
+            report(
+                f"  {finger}: {len(table)} references; markers"
+                f" {geometry.diameter_px / px_per_mm:.2f} mm across,"
+                f" {geometry.pitch_px / px_per_mm:.2f} mm apart, {geometry.darkness:.2f} dark"
+            )
     if "photometric" in stages:
         report("pressing the calibration ball: colour-to-gradient model and gel stiffness")
         tables = {f: _table(dirs[f], backend_name) for f in FINGERS}

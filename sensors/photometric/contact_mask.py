@@ -6,6 +6,12 @@ a more smoothed change above the lower `grow_threshold`, connected to it. Withou
 slopes around the roller (lit by the weaker red and blue bars) fall below the threshold,
 and a pen or a card pressed flat came out a third to a half as deep as it is.
 
+A contact too shallow for the threshold anywhere (a pen pinched at 3 N, a card edge at 2 N:
+~0.1-0.2 mm, slopes round the roller) can be seeded instead from the change averaged over a
+wide box (`shallow_seed`): a broad, weak change stands out of the noise there, which is
+fine-grained (sensor noise, a reference a fraction of a pixel off while the roller turns).
+The pipeline asks for it last, when the markers do not show the contact either.
+
 Speed (most frames have no contact). The colour-threshold contact is what the whole-image
 computation would give, but it is worked out only where a cheap test on the raw images
 (`_candidate_boxes`, no marker fill) finds candidates: a frame without any gives an empty
@@ -40,6 +46,10 @@ from trrg_bt.sensors.photometric.marker_fill import (
 )
 
 MIN_CONTACT_AREA_PX = 20
+SEED_SMOOTHING_PX = 20  # box the signed change is averaged over to seed a shallow contact
+SEED_CELL_PX = 4  # the seed is thresholded on a grid this coarse: 16x fewer pixels
+SEED_MIN_AREA_PX = 160  # 2.5 mm2 at 8 px/mm: the rolling no-contact noise above the seed
+# threshold spans at most ~10 px, a pen at 3 N or a card edge at 2 N 300 or more
 GROW_SMOOTHING_PX = 11  # box the signed change is averaged over to grow a contact
 GROW_REACH_PX = 24  # how far (3 mm at 8 px/mm) past the thresholded contact it may grow
 # The cheap contact test (`_candidate_boxes`): next to marker dots, where the fill's effect
@@ -48,7 +58,7 @@ _CANDIDATE_RATIO = 0.9
 _CANDIDATE_AVERAGE_PX = 13  # the box the change next to dots is averaged over
 _CANDIDATE_GROW_PX = 12  # a candidate's box is grown this much to be sure it holds its region
 _LARGE_CANDIDATE_PX = 256  # a candidate box this large is likely a contact
-_CONTACT_SLACK_PX = 4  # how far past a large candidate's box its contact is allowed for
+_CONTACT_SLACK_PX = 12  # how far past a large candidate's box its contact is allowed for
 _CLOSING_REACH_PX = 2  # `_solid_regions`' closing (a 5 px disc) dilates, then erodes, this far
 _SMOOTHING_REACH_PX = 2  # and the 5 px box the colour change is smoothed with
 
@@ -78,7 +88,8 @@ def threshold_contact(
     group of them, wide enough for the fill there to be the whole image's, and the change
     is thresholded inside the candidates' boxes grown by `_CANDIDATE_GROW_PX` (the
     regions found there are whole). A large candidate, likely a contact, gets a crop
-    wide enough for the features (`feature_margin_px`) round it too.
+    wide enough for what the caller reads of the filled images round the contact
+    (`feature_margin_px`: the features' margin, and the growth's reach before it).
     """
     image_shape, marker_size_px = fill.image_shape, fill.marker_size_px
     fill_reach = fill_reach_px(marker_size_px)
@@ -117,6 +128,45 @@ def threshold_contact(
     return Contact(mask, window, frame_f, fill.background_part(background, window))
 
 
+def shallow_seed(
+    frame: np.ndarray, background: np.ndarray, seed_threshold: float
+) -> np.ndarray | None:
+    """Where a contact too shallow for the colour threshold shows (module docstring): the
+    regions of at least `SEED_MIN_AREA_PX` where `seed_change` exceeds `seed_threshold`.
+    (H, W) bool, or None if there is none."""
+    level = seed_change(frame, background)
+    above = cv2.compare(level, seed_threshold, cv2.CMP_GT)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(above, connectivity=8)
+    cells = SEED_MIN_AREA_PX / SEED_CELL_PX**2
+    keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= cells) + 1
+    if not keep.size:
+        return None
+    cells_kept = np.isin(labels, keep).view(np.uint8)
+    height, width = frame.shape[:2]
+    seed = np.repeat(np.repeat(cells_kept, SEED_CELL_PX, axis=0), SEED_CELL_PX, axis=1)
+    grown = np.zeros((height, width), bool)
+    grown[: seed.shape[0], : seed.shape[1]] = seed[:height, :width].view(bool)
+    return grown
+
+
+def seed_change(frame: np.ndarray, background: np.ndarray) -> np.ndarray:
+    """The largest channel of |frame - background| averaged (signed) over a
+    `SEED_SMOOTHING_PX` box, sampled at the centre of every `SEED_CELL_PX` cell, float32.
+
+    The markers are left in: they sit alike in both images but where the gel is sheared,
+    and the box averages them out; the calibration holds the noise of this same measure.
+    """
+    if frame.dtype == np.uint8 and background.dtype == np.uint8:
+        change = cv2.subtract(frame, background, dtype=cv2.CV_16S)
+    else:
+        change = cv2.subtract(to_float(frame), to_float(background))
+    size = (SEED_SMOOTHING_PX, SEED_SMOOTHING_PX)
+    smooth = cv2.boxFilter(change, cv2.CV_32F, size, borderType=cv2.BORDER_REFLECT)
+    centre = SEED_CELL_PX // 2
+    cells = np.ascontiguousarray(smooth[centre::SEED_CELL_PX, centre::SEED_CELL_PX])
+    return largest_channel(cv2.absdiff(cells, np.zeros_like(cells)))
+
+
 def grow_contact(
     found: Contact,
     frame: np.ndarray,
@@ -125,16 +175,16 @@ def grow_contact(
     grow_threshold: float,
     feature_margin_px: int,
 ) -> tuple[np.ndarray, tuple[slice, slice], np.ndarray, np.ndarray]:
-    """The thresholded contact grown by hysteresis (module docstring): the (H, W) mask, and
-    the window round it (reach and `feature_margin_px`) with both images' markers filled
-    there."""
+    """The thresholded contact (or a `shallow_seed`, with no crop) grown by hysteresis
+    (module docstring): the (H, W) mask, and the window round it (reach and
+    `feature_margin_px`) with both images' markers filled there."""
     image_shape = fill.image_shape
     strong = found.mask
     rows, cols = mask_bounds(strong)
     reach = window_around(rows, cols, GROW_REACH_PX, image_shape)
     window = window_around(rows, cols, GROW_REACH_PX + feature_margin_px, image_shape)
     exact = grown_window(window, fill_reach_px(fill.marker_size_px), image_shape)
-    if holds(found.crop, exact):  # the threshold's crop, filled as the whole image is
+    if found.crop is not None and holds(found.crop, exact):  # filled as the whole image is
         inner = in_crop(window, found.crop)
         frame_f, background_f = found.frame[inner], found.background[inner]
     else:

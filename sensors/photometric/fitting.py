@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from trrg_bt.sensors.photometric.ball_press import ball_press
-from trrg_bt.sensors.photometric.contact_mask import GROW_SMOOTHING_PX
+from trrg_bt.sensors.photometric.contact_mask import GROW_SMOOTHING_PX, SEED_CELL_PX, seed_change
 from trrg_bt.sensors.photometric.features import BOX_WIDTHS_PX, pixel_features
 from trrg_bt.sensors.photometric.images import (
     as_float_image,
@@ -34,6 +34,11 @@ from trrg_bt.sensors.photometric.network import train
 
 CONTACT_THRESHOLD_FLOOR = 8.0  # colour levels; never threshold below the noise of a good camera
 GROW_THRESHOLD_FLOOR = 3.0  # colour levels of the smoothed change
+SEED_THRESHOLD_FLOOR = 2.5  # colour levels of the widely smoothed change
+# The seed threshold over the presses' noise far from them (markers filled, as for the other
+# thresholds): the seed is read with the markers in, and a turning roller's reference sits a
+# fraction of a pixel off; both roughly double the widely smoothed noise.
+SEED_NOISE_FACTOR = 2.0
 
 
 def calibrate(
@@ -83,7 +88,7 @@ def calibrate(
         )
     background_markers = marker_mask(background_f, marker_size_px)
     background_f = fill_markers(background_f, marker_size_px)
-    feature_rows, slope_rows, outside_change, outside_smoothed = [], [], [], []
+    feature_rows, slope_rows, outside_change, outside_smoothed, outside_wide = [], [], [], [], []
     for k, frame in enumerate(frames):
         frame_f = as_float_image(frame, f"frames[{k}]")
         if frame_f.shape != background_f.shape:
@@ -113,6 +118,9 @@ def calibrate(
         outside_change.append(box_filter(largest_channel(np.abs(filled - background_f)), 5)[far])
         smoothed = cv2.blur(filled - background_f, (GROW_SMOOTHING_PX, GROW_SMOOTHING_PX))
         outside_smoothed.append(np.abs(smoothed).max(axis=2)[far])
+        centre = SEED_CELL_PX // 2
+        far_cells = far[centre::SEED_CELL_PX, centre::SEED_CELL_PX]
+        outside_wide.append(seed_change(filled, background_f)[far_cells])
     features = np.concatenate(feature_rows)
     slopes = np.concatenate(slope_rows)
     rng = np.random.default_rng(seed)
@@ -129,11 +137,15 @@ def calibrate(
     # pushed back shows in a few of them
     noise_level = float(np.median([np.percentile(o, 99.5) for o in outside_change]))
     smoothed_noise = float(np.median([np.percentile(o, 99.5) for o in outside_smoothed]))
+    # the 99th percentile: at the 99.5th, the far rim of the gel, bulging under the deeper
+    # presses, set roller B's seed twice as high as A's
+    wide_noise = float(np.median([np.percentile(o, 99.0) for o in outside_wide]))
     return PhotometricModel(
         image_shape=image_shape,
         mm_per_px=float(mm_per_px),
         contact_threshold=max(CONTACT_THRESHOLD_FLOOR, 1.5 * noise_level),
         grow_threshold=max(GROW_THRESHOLD_FLOOR, 1.5 * smoothed_noise),
+        seed_threshold=max(SEED_THRESHOLD_FLOOR, SEED_NOISE_FACTOR * wide_noise),
         marker_size_px=int(marker_size_px),
         box_widths_px=BOX_WIDTHS_PX,
         weights=tuple(w.astype(np.float32) for w in weights),

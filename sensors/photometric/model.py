@@ -27,14 +27,20 @@ import numpy as np
 
 from trrg_bt.sensors.calibration import store
 from trrg_bt.sensors.calibration.store import CalibrationError
-from trrg_bt.sensors.photometric.contact_mask import grow_contact, threshold_contact
+from trrg_bt.sensors.photometric.contact_mask import (
+    GROW_REACH_PX,
+    Contact,
+    grow_contact,
+    shallow_seed,
+    threshold_contact,
+)
 from trrg_bt.sensors.photometric.features import feature_count, pixel_features
 from trrg_bt.sensors.photometric.images import checked_image, in_crop, mask_bounds, window_around
 from trrg_bt.sensors.photometric.marker_fill import WindowFill, fill_markers
 from trrg_bt.sensors.photometric.network import forward
 from trrg_bt.sensors.poisson import integrate
 
-FORMAT_VERSION = 2  # 2: grow_threshold
+FORMAT_VERSION = 3  # 2: grow_threshold; 3: seed_threshold
 FILE_FORMAT = store.FileFormat(
     "photometric model",
     FORMAT_VERSION,
@@ -43,6 +49,7 @@ FILE_FORMAT = store.FileFormat(
         "mm_per_px",
         "contact_threshold",
         "grow_threshold",
+        "seed_threshold",
         "marker_size_px",
         "box_widths_px",
         "weight_0",
@@ -60,6 +67,7 @@ class PhotometricModel:
     mm_per_px: float
     contact_threshold: float  # colour levels of |frame - background| that count as contact
     grow_threshold: float  # colour levels of the smoothed change that extend a contact
+    seed_threshold: float  # colour levels of the widely smoothed change that seed a shallow one
     marker_size_px: int
     box_widths_px: tuple[int, ...]
     weights: tuple[np.ndarray, ...]  # layer matrices and biases, alternating; raw features in
@@ -130,6 +138,7 @@ class PhotometricModel:
             "mm_per_px": np.array(self.mm_per_px),
             "contact_threshold": np.array(self.contact_threshold),
             "grow_threshold": np.array(self.grow_threshold),
+            "seed_threshold": np.array(self.seed_threshold),
             "marker_size_px": np.array(self.marker_size_px),
             "box_widths_px": np.array(self.box_widths_px),
         }
@@ -152,6 +161,7 @@ class PhotometricModel:
             mm_per_px=float(data["mm_per_px"]),
             contact_threshold=float(data["contact_threshold"]),
             grow_threshold=float(data["grow_threshold"]),
+            seed_threshold=float(data["seed_threshold"]),
             marker_size_px=int(data["marker_size_px"]),
             box_widths_px=tuple(int(v) for v in data["box_widths_px"]),
             weights=tuple(data[f"weight_{k}"] for k in range(n_weights)),
@@ -165,9 +175,10 @@ class PhotometricModel:
         return model
 
     def _threshold_contact(self, frame, background):
-        """`contact_mask.threshold_contact` with this model's settings."""
-        margin = max(self.box_widths_px)
-        return threshold_contact(frame, background, self._fill, self.contact_threshold, margin)
+        """`contact_mask.threshold_contact` with this model's settings, its filled crop wide
+        enough for the growth and the features round it (so neither fills again)."""
+        reach = GROW_REACH_PX + max(self.box_widths_px)
+        return threshold_contact(frame, background, self._fill, self.contact_threshold, reach)
 
     def _check_pair(self, frame, background) -> tuple[np.ndarray, np.ndarray]:
         """Both images checked (shape, type, finite values), as given: uint8 or float."""
@@ -182,11 +193,29 @@ class PhotometricModel:
         return frame, background
 
     def depth_and_window(
-        self, frame, background, contact_mask=None
+        self, frame, background, contact_mask=None, shallow=True
     ) -> tuple[np.ndarray, tuple[slice, slice] | None]:
         """`depth`, and the window outside which it is 0 (None if there is no contact), so
-        that later stages need not search the whole map."""
-        slopes = self._slopes(frame, background, contact_mask)
+        that later stages need not search the whole map. `shallow=False`: no contact seeded
+        from the wide change (`shallow_depth_and_window` is that alone)."""
+        slopes = self._slopes(frame, background, contact_mask, shallow)
+        return self._integrated(slopes)
+
+    def shallow_depth_and_window(
+        self, frame, background
+    ) -> tuple[np.ndarray, tuple[slice, slice] | None]:
+        """`depth_and_window` of a contact too shallow for the colour threshold, seeded from
+        the wide change alone (`contact_mask.shallow_seed`): for a frame in which nothing
+        else found one."""
+        frame, background = self._check_pair(frame, background)
+        seed = shallow_seed(frame, background, self.seed_threshold)
+        if seed is None:
+            return np.zeros(self.image_shape), None
+        found = Contact(seed, None, None, None)
+        return self._integrated(self._grown_slopes(found, frame, background))
+
+    def _integrated(self, slopes: _Slopes) -> tuple[np.ndarray, tuple[slice, slice] | None]:
+        """The slopes integrated on a window round them, and the window."""
         depth_mm = np.zeros(self.image_shape)
         if slopes.values is None:
             return depth_mm, None
@@ -202,21 +231,18 @@ class PhotometricModel:
         depth_mm[window] = integrate(slope_x * self.mm_per_px, slope_y * self.mm_per_px)
         return depth_mm, window
 
-    def _slopes(self, frame, background, contact_mask) -> _Slopes:
+    def _slopes(self, frame, background, contact_mask, shallow=True) -> _Slopes:
         """The network's slopes on the contact, and where they are."""
         frame, background = self._check_pair(frame, background)
         margin = max(self.box_widths_px)
         if contact_mask is None:
             found = self._threshold_contact(frame, background)
             if found.crop is None:
-                return _Slopes(found.mask, None, None, None)
-            contact, grown_at, frame_grown, background_grown = grow_contact(
-                found, frame, background, self._fill, self.grow_threshold, margin
-            )
-            rows, cols = mask_bounds(contact)
-            window = window_around(rows, cols, margin, self.image_shape)
-            inner = in_crop(window, grown_at)
-            frame_window, background_window = frame_grown[inner], background_grown[inner]
+                seed = shallow_seed(frame, background, self.seed_threshold) if shallow else None
+                if seed is None:
+                    return _Slopes(found.mask, None, None, None)
+                found = Contact(seed, None, None, None)
+            return self._grown_slopes(found, frame, background)
         else:
             contact = np.asarray(contact_mask)
             if contact.shape != self.image_shape:
@@ -236,6 +262,26 @@ class PhotometricModel:
         features = pixel_features(
             frame_window,
             background_window,
+            inside,
+            window,
+            self.image_shape,
+            self.box_widths_px,
+        )
+        return _Slopes(contact, window, inside, forward(self.weights, features))
+
+    def _grown_slopes(self, found: Contact, frame, background) -> _Slopes:
+        """The network's slopes on `found` grown by hysteresis (`contact_mask.grow_contact`)."""
+        margin = max(self.box_widths_px)
+        contact, grown_at, frame_grown, background_grown = grow_contact(
+            found, frame, background, self._fill, self.grow_threshold, margin
+        )
+        rows, cols = mask_bounds(contact)
+        window = window_around(rows, cols, margin, self.image_shape)
+        inner = in_crop(window, grown_at)
+        inside = contact[window]
+        features = pixel_features(
+            frame_grown[inner],
+            background_grown[inner],
             inside,
             window,
             self.image_shape,
