@@ -16,21 +16,23 @@ import pytest
 TREES = Path(__file__).parents[1] / "trees"
 SEEDS = range(5)
 
-# tree -> seed -> (outcome, ticks, digest of qpos and qvel rounded to 1e-7 at every tick)
+# tree -> seed -> (outcome, ticks, digest of qpos and qvel rounded to 1e-7 at every tick);
+# recorded again on 2026-12-23 after the perception changes of that day (shallow contacts,
+# the contact's centroid, the marker geometry from calibration): same outcomes and ticks
 RECORDED = {
     "card_pick": {
-        0: ("success", 413, "94132e7ca78f2569"),
-        1: ("success", 423, "70dc8c8e9ddc8ecc"),
-        2: ("success", 434, "b21e5cba9005375f"),
-        3: ("success", 402, "9d34a960c7c915f7"),
-        4: ("success", 408, "8141eae91e26ed1f"),
+        0: ("success", 413, "5cfcf4a1f4f80f54"),
+        1: ("success", 423, "783ceb3d0ed5a95a"),
+        2: ("success", 434, "465c56ca10102d0c"),
+        3: ("success", 402, "a39c42f690352972"),
+        4: ("success", 408, "a2555e151db510d7"),
     },
     "pen_rotate": {
-        0: ("success", 943, "efdece833bf53172"),
-        1: ("success", 943, "edd141c2f2c1bdf2"),
-        2: ("success", 943, "f70ba61811ed43c1"),
-        3: ("success", 943, "3cc6a55de0962d53"),
-        4: ("success", 943, "9f7b37c55c99b26c"),
+        0: ("success", 943, "ecc12a1394bbf30b"),
+        1: ("success", 943, "d19ca4723f90c858"),
+        2: ("success", 943, "7eb2db8ca30136df"),
+        3: ("success", 943, "c69b61886596abba"),
+        4: ("success", 943, "112f78b15e413fac"),
     },
 }
 
