@@ -9,14 +9,16 @@ tree at 100 Hz), in one process, twice per repeat:
 - **plain**: nothing added; its simulated seconds per wall second is the figure the targets
   are about (real time is the baseline: 1.0 means the run keeps pace with the clock);
 - **split**: the same run with timers around the places the time goes, each counting its
-  own time only (a timed call inside another is taken off the outer one):
+  own CPU time (`process_time`: other processes on the core do not inflate it) and only
+  its own (a timed call inside another is taken off the outer one):
   `physics` (the MuJoCo steps and the drives, `SimBackend._physics_steps`),
   `contact rays A|B` (what the gel touches at each capture, `SimTactileCamera.measure`),
   `render A|B` (the tactile image, `SimTactileCamera.render`, less its JPEG),
   `jpeg` (the stream's encode and decode, `gel_image.jpeg_round_trip`),
-  `perception: <stage>` (`TactilePipeline.times` after every `process` call),
+  `perception: <stage>` (each `process` call's CPU time shared out over its stages in the
+  proportions of `TactilePipeline.times`, which the pipeline measures by the wall clock),
   `tree tick` (the root's tick: every behaviour's update) and `other` (the runner's loop,
-  reading the hand and arm, publishing, the safe stop: the wall time not in any of these).
+  reading the hand and arm, publishing, the safe stop: the CPU time not in any of these).
 
 Both runs must end the same way with the same ticks (the timers change no result); the
 script says so if not. CPU time (`process_time`) beside the wall time shows whether the core
@@ -66,7 +68,7 @@ TARGETS = {"card_pick": 1.0, "pen_rotate": 1.5}  # simulated s per wall s, plain
 
 
 class SectionClock:
-    """Exclusive wall time per named section: a section's time less its timed callees'."""
+    """Exclusive CPU time per named section: a section's time less its timed callees'."""
 
     def __init__(self) -> None:
         self.seconds: dict[str, float] = defaultdict(float)
@@ -75,13 +77,13 @@ class SectionClock:
 
     @contextmanager
     def section(self, name: str) -> Iterator[None]:
-        entry = [time.perf_counter(), 0.0]
+        entry = [time.process_time(), 0.0]
         self._open.append(entry)
         try:
             yield
         finally:
             self._open.pop()
-            elapsed = time.perf_counter() - entry[0]
+            elapsed = time.process_time() - entry[0]
             self.seconds[name] += elapsed - entry[1]
             self.calls[name] += 1
             if self._open:
@@ -133,9 +135,15 @@ def _timed_pipeline(clock: SectionClock):
     @functools.wraps(original)
     def timed(self, *args, **kwargs):
         with clock.section("perception: other"):
+            started = time.process_time()
             frame = original(self, *args, **kwargs)
-            for stage, seconds in self.times.seconds.items():
-                clock.take_from_open(f"perception: {stage}", seconds)
+            cpu_s = time.process_time() - started
+            # the pipeline times its stages by the wall clock: share the call's CPU time out
+            # in their proportions
+            laps = self.times.seconds
+            wall_s = sum(laps.values()) or 1.0
+            for stage, seconds in laps.items():
+                clock.take_from_open(f"perception: {stage}", cpu_s * seconds / wall_s)
             return frame
 
     TactilePipeline.process = timed
@@ -207,7 +215,7 @@ def run_once(plugins, tree_path: Path, seed: int, split: bool) -> Outcome:
     if clock is not None:
         outcome.sections = dict(clock.seconds)
         outcome.calls = dict(clock.calls)
-        outcome.sections["other"] = wall_s - sum(clock.seconds.values())
+        outcome.sections["other"] = cpu_s - sum(clock.seconds.values())
     return outcome
 
 
@@ -241,14 +249,14 @@ def report(name: str, plains: list[Outcome], splits: list[Outcome]) -> None:
         f"split: {split.wall_s:.2f} s wall ({split.cpu_s:.2f} s CPU), "
         f"{split.realtime:.2f}x (the timers' own cost is the difference)\n"
     )
-    print("| section | s | share | calls | ms per call |")
+    print("| section | CPU s | share | calls | CPU ms per call |")
     print("|---|---:|---:|---:|---:|")
     for section in sorted(split.sections, key=_section_order):
         seconds = split.sections[section]
         calls = split.calls.get(section, 0)
         per_call = f"{1e3 * seconds / calls:.2f}" if calls else ""
         print(
-            f"| {section} | {seconds:.2f} | {100 * seconds / split.wall_s:.1f} % | "
+            f"| {section} | {seconds:.2f} | {100 * seconds / split.cpu_s:.1f} % | "
             f"{calls or ''} | {per_call} |"
         )
 
