@@ -18,6 +18,8 @@ from trrg_bt.hal.scene_view import SceneView, Shape
 SCENE_ROOT = "scene"
 FORCE_SCALE_M_PER_N = 0.005  # a 2 N contact force draws as a 10 mm arrow
 POSE_TOLERANCE = 1e-7  # m, and quaternion components: smaller changes are not logged
+FLUSH_EVERY_TICKS = 50  # poses sent in columns this often, so a viewer reading the file
+# while it loads places the solids soon after their shapes
 
 
 class SceneRecording:
@@ -52,6 +54,8 @@ class SceneRecording:
         self._last = (positions, quaternions)
         self._rows.append((tick, time_s, moved, positions, quaternions))
         self._log_contacts(tick, time_s)
+        if len(self._rows) >= FLUSH_EVERY_TICKS:
+            self.flush()
 
     def flush(self) -> None:
         """Send the buffered poses, one `send_columns` per solid that moved."""
