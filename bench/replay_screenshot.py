@@ -14,7 +14,9 @@ import argparse
 import asyncio
 import base64
 import json
+import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -76,10 +78,11 @@ def main(argv: list[str] | None = None) -> int:
     if browser is None or not rerun.exists():
         print("error: needs chromium on PATH and rerun next to this Python", file=sys.stderr)
         return 1
-    server = subprocess.Popen(
+    server = subprocess.Popen(  # the entry script runs rerun's binary as its child:
         [rerun, "--serve-web", "--web-viewer-port", str(VIEWER_PORT), args.recording],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        start_new_session=True,  # a group of its own, ended whole below
     )
     chrome = subprocess.Popen(
         [
@@ -103,12 +106,13 @@ def main(argv: list[str] | None = None) -> int:
         url = f"http://127.0.0.1:{VIEWER_PORT}/?url={relay}&renderer=webgl"
         Path(args.picture).write_bytes(asyncio.run(_screenshot(page_ws, url, args.wait_s)))
     finally:
-        for process in (chrome, server):
-            process.terminate()
+        chrome.terminate()
+        os.killpg(server.pid, signal.SIGTERM)
+        for process, stop in ((chrome, chrome.kill), (server, lambda: os.killpg(server.pid, 9))):
             try:
                 process.wait(10)
             except subprocess.TimeoutExpired:
-                process.kill()
+                stop()
                 process.wait()
     print(f"picture written to {args.picture}")
     return 0
