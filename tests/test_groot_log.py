@@ -4,6 +4,7 @@ file, and the same reader finds in ours the tree as run and every status each no
 from __future__ import annotations
 
 import struct
+import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -56,7 +57,19 @@ def test_the_reader_reads_behaviortree_cpps_own_log(tmp_path):
     path = tmp_path / "btcpp.btlog"
     logger = btcpp.FileLogger(tree, str(path))
     assert tree.tick_while_running() == btcpp.NodeStatus.SUCCESS
-    del logger  # the file is complete once the logger is gone
+    # BT.CPP's logger writes from a thread of its own, and what is still queued when it is
+    # destroyed may be lost: wait until the transitions are in the file and no more come
+    deadline, seen = time.monotonic() + 10.0, -1
+    while time.monotonic() < deadline:
+        try:
+            count = len(read_btlog(path)[2])
+        except (AssertionError, ET.ParseError, struct.error, UnicodeDecodeError):
+            count = -1  # caught mid-write
+        if count > 0 and count == seen:
+            break
+        seen = count
+        time.sleep(0.2)
+    del logger
     xml, start_us, records = read_btlog(path)
     nodes = uids(xml)
     assert [nodes[u].tag for u in sorted(nodes)] == [
