@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from trrg_bt.sensors import markers
 from trrg_bt.sensors.markers import (
     MarkerTrack,
     ReferenceMarkers,
     detect,
+    random_optimization,
     reference_markers,
     track,
     track_nearest,
@@ -233,7 +233,7 @@ def test_a_call_is_the_same_whatever_ran_before_it_and_in_any_thread():
     alone = [track(ref, cur, seed=k) for k, (ref, cur) in enumerate(problems)]
     for k, (ref, cur) in reversed(list(enumerate(problems))):
         assert np.array_equal(track(ref, cur, seed=k).match, alone[k].match)
-    tables = markers._SCRATCH.tables  # all back to their fill values between calls
+    tables = random_optimization._SCRATCH.tables  # all back to their fill values between calls
     assert set(tables) == {"entry", "first", "taken"}
     assert (tables["entry"] == -1).all() and not tables["taken"].any()
     assert (tables["first"] == np.iinfo(np.int64).max).all()
