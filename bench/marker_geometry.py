@@ -23,134 +23,58 @@ import single_core  # one thread per library: before numpy is imported
 
 # isort: split
 
-import dataclasses  # noqa: E402
-import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 import traceback  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from perception_shared import machine_facts  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
-from trrg_bt.drivers.sim.tactile.camera import GRID_SHAPE  # noqa: E402
-from trrg_bt.drivers.sim.tactile.gel_image import GelAppearance, GelRenderer  # noqa: E402
-from trrg_bt.drivers.sim.tactile.optics import LensModel, TactileOptics  # noqa: E402
+from trrg_bt.drivers.sim.tactile.gel_variants import GelVariant, GelVariantCamera  # noqa: E402
 from trrg_bt.sensors.markers import detect, measure_geometry, track  # noqa: E402
 from trrg_bt.sensors.pipeline import TRACK_THRESHOLD_PER_PITCH  # noqa: E402
 from trrg_bt.sensors.roller_print import gel_region  # noqa: E402
 
 cv2.setNumThreads(1)
 
-ANGLE_RAD = 0.1
-PRESS_M, PRESS_SIGMA_M = 0.0003, 0.003
-SHEAR_M, SHEAR_SIGMA_M = 0.0005, 0.006
 TIMED_CALLS = 100
-
-
-@dataclass(frozen=True)
-class Gel:
-    diameter_mm: float = 0.7
-    columns: int = 64  # markers around the roller
-    pitch_u_mm: float = 2.0  # along it
-    ink: float = 0.07
-    small_camera: bool = False
-    px_per_mm: float = 8.0
-
+CONTACTS = {
+    "none": {},
+    "press": {"pressed": True},
+    "press + drag": {"pressed": True, "sheared": True},
+}
 
 GELS = {
-    "this hand's: 0.7 mm, 64 x 2 mm": Gel(),
-    "0.4 mm dots": Gel(diameter_mm=0.4),
-    "1.0 mm dots, 48 x 2.5 mm": Gel(diameter_mm=1.0, columns=48, pitch_u_mm=2.5),
-    "1.6 mm dots, 32 x 4 mm": Gel(diameter_mm=1.6, columns=32, pitch_u_mm=4.0),
-    "0.5 mm dots, 96 x 1.4 mm": Gel(diameter_mm=0.5, columns=96, pitch_u_mm=1.4),
-    "ink 0.45 (0.44 dark)": Gel(ink=0.45),
-    "ink 0.6 (0.25 dark)": Gel(ink=0.6),
-    "320 x 240 at 4 px/mm": Gel(small_camera=True, px_per_mm=4.0),
-    "320 x 240, 1.0 mm, 48 x 2.5 mm": Gel(
+    "this hand's: 0.7 mm, 64 x 2 mm": GelVariant(),
+    "0.4 mm dots": GelVariant(diameter_mm=0.4),
+    "1.0 mm dots, 48 x 2.5 mm": GelVariant(diameter_mm=1.0, columns=48, pitch_u_mm=2.5),
+    "1.6 mm dots, 32 x 4 mm": GelVariant(diameter_mm=1.6, columns=32, pitch_u_mm=4.0),
+    "0.5 mm dots, 96 x 1.4 mm": GelVariant(diameter_mm=0.5, columns=96, pitch_u_mm=1.4),
+    "ink 0.45 (0.44 dark)": GelVariant(ink=0.45),
+    "ink 0.6 (0.25 dark)": GelVariant(ink=0.6),
+    "320 x 240 at 4 px/mm": GelVariant(small_camera=True, px_per_mm=4.0),
+    "320 x 240, 1.0 mm, 48 x 2.5 mm": GelVariant(
         diameter_mm=1.0, columns=48, pitch_u_mm=2.5, small_camera=True, px_per_mm=4.0
     ),
-    "320 x 240, ink 0.45": Gel(ink=0.45, small_camera=True, px_per_mm=4.0),
+    "320 x 240, ink 0.45": GelVariant(ink=0.45, small_camera=True, px_per_mm=4.0),
 }
 
 
-class Sensor:
-    """Unwarped frames of one gel, and where its markers truly are."""
+class Sensor(GelVariantCamera):
+    """A gel variant's camera with the region perception measures in."""
 
-    def __init__(self, gel: Gel):
-        lens = LensModel()
-        if gel.small_camera:  # the same lens at half the resolution
-            lens = dataclasses.replace(
-                lens, width_px=320, height_px=240, fx_px=170.0, fy_px=170.0, cx_px=161.2,
-                cy_px=118.45,
-            )  # fmt: skip
-        optics = TactileOptics(lens=lens)
-        appearance = GelAppearance(
-            marker_diameter_m=gel.diameter_mm / 1000,
-            marker_columns=gel.columns,
-            marker_pitch_u_m=gel.pitch_u_mm / 1000,
-            marker_rows=int(27.0 / gel.pitch_u_mm),
-            ink_albedo=gel.ink,
-        )
-        self.gel, self.optics = gel, optics
-        self.renderer = GelRenderer(optics, appearance)
-        self.map_x, self.map_y = optics.unwarp_maps(gel.px_per_mm)
-        self.region = gel_region(self.map_x >= 0, gel.px_per_mm)
-        u, v = optics.patch_grid(*GRID_SHAPE)
-        grid_u, grid_v = np.meshgrid(u, v, indexing="ij")
-        self._du_m = optics.roller.r0_m * (grid_u - np.mean(optics.u_range_rad))
-        self._dv_m = np.asarray(optics.roller.radius_at(grid_u)) * grid_v
-
-    def frame(self, seed: int, contact: str = "none") -> np.ndarray:
-        r2 = self._du_m**2 + self._dv_m**2
-        depth = shear = None
-        if contact != "none":
-            depth = PRESS_M * np.exp(-r2 / (2 * PRESS_SIGMA_M**2))
-        if "drag" in contact:
-            shear = np.zeros((*GRID_SHAPE, 2))
-            shear[..., 0] = SHEAR_M * np.exp(-r2 / (2 * SHEAR_SIGMA_M**2))
-        raw = self.renderer.render(depth, shear, ANGLE_RAD, np.random.default_rng(seed))
-        return cv2.remap(raw, self.map_x, self.map_y, cv2.INTER_LINEAR)
-
-    def centres(self, interior: bool) -> np.ndarray:
-        o, a = self.optics, self.renderer.appearance
-        rows_px, cols_px = self.map_x.shape
-        u0, u1 = o.u_range_rad
-        s_u = a.marker_first_row_m + a.marker_pitch_u_m * np.arange(a.marker_rows)
-        u = u0 + s_u / o.roller.r0_m
-        v_rotor = (np.arange(a.marker_columns) + 0.5) * 2 * math.pi / a.marker_columns
-        v = np.mod(v_rotor + ANGLE_RAD + math.pi, 2 * math.pi) - math.pi
-        cc, rr = np.meshgrid(
-            (u - u0) / (u1 - u0) * cols_px - 0.5,
-            (o.patch_half_angle_rad - v) / (2 * o.patch_half_angle_rad) * rows_px - 0.5,
-        )
-        xy = np.column_stack([cc.ravel(), rr.ravel()])
-        margin = round(self.gel.diameter_mm * self.gel.px_per_mm) + 1 if interior else 0
-        keep = cv2.erode(self.region.astype(np.uint8), np.ones((2 * margin + 1,) * 2, np.uint8))
-        r, c = np.rint(xy[:, 1]).astype(int), np.rint(xy[:, 0]).astype(int)
-        inside = (r >= 0) & (r < rows_px) & (c >= 0) & (c < cols_px)
-        xy, r, c = xy[inside], r[inside], c[inside]
-        return xy if not interior else xy[keep[r, c] > 0]
-
-    def drag_px(self, xy: np.ndarray) -> np.ndarray:
-        o = self.optics
-        rows_px, cols_px = self.map_x.shape
-        u0, u1 = o.u_range_rad
-        u = u0 + (xy[:, 0] + 0.5) / cols_px * (u1 - u0)
-        v = o.patch_half_angle_rad * (1 - 2 * (xy[:, 1] + 0.5) / rows_px)
-        du = o.roller.r0_m * (u - np.mean(o.u_range_rad))
-        dv = np.asarray(o.roller.radius_at(u)) * v
-        return (
-            SHEAR_M * np.exp(-(du**2 + dv**2) / (2 * SHEAR_SIGMA_M**2)) * 1e3 * self.gel.px_per_mm
-        )
+    def __init__(self, gel: GelVariant):
+        super().__init__(gel)
+        self.region = gel_region(self.visible_mask, gel.px_per_mm)
 
 
 def found(sensor: Sensor, image: np.ndarray, contact: str, pitch_px: float, **settings):
     """(recall, precision) of one detection."""
     xy = detect(image, mask=sensor.region, **settings)
-    interior, every = sensor.centres(True), sensor.centres(False)
+    interior = sensor.true_centres(sensor.region)
+    every = sensor.true_centres(sensor.region, interior=False)
     if "drag" in contact:
         interior = interior + np.column_stack([sensor.drag_px(interior), 0 * interior[:, 0]])
         every = every + np.column_stack([sensor.drag_px(every), 0 * every[:, 0]])
@@ -182,17 +106,19 @@ def main() -> int:
         geometry = measure_geometry([sensor.frame(1), sensor.frame(2)], mask=sensor.region)
         cells = []
         for seed, contact in ((3, "none"), (4, "press"), (5, "press + drag")):
-            image = sensor.frame(seed, contact)
+            image = sensor.frame(seed, **CONTACTS[contact])
             r0, p0 = found(sensor, image, contact, geometry.pitch_px)
             r1, p1 = found(sensor, image, contact, geometry.pitch_px, geometry=geometry)
             cells.append(f"{r0:4.2f}/{p0:4.2f} -> {r1:4.2f}/{p1:4.2f}")
         reference = detect(sensor.frame(6), mask=sensor.region, geometry=geometry)
-        current = detect(sensor.frame(7, "press + drag"), mask=sensor.region, geometry=geometry)
+        current = detect(
+            sensor.frame(7, **CONTACTS["press + drag"]), mask=sensor.region, geometry=geometry
+        )
         result = track(
             reference, current, threshold_px=TRACK_THRESHOLD_PER_PITCH * geometry.pitch_px
         )
         drag = sensor.drag_px(reference)
-        core = (drag > 0.5 * SHEAR_M * 1e3 * gel.px_per_mm) & result.matched
+        core = (drag > 0.5 * sensor.peak_drag_px()) & result.matched
         error = float(np.median(result.displacement_px[core, 0] - drag[core]))
         measured = (
             f"{geometry.diameter_px:5.2f} ({gel.diameter_mm * gel.px_per_mm:4.1f})"

@@ -6,18 +6,13 @@ through the optics' true maps; true marker centres come from the print's layout.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass
 
-import cv2
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from trrg_bt.drivers.sim.tactile.camera import GRID_SHAPE
-from trrg_bt.drivers.sim.tactile.gel_image import GelAppearance, GelRenderer
-from trrg_bt.drivers.sim.tactile.optics import LensModel, TactileOptics
+from trrg_bt.drivers.sim.tactile.gel_variants import GelVariant, GelVariantCamera
 from trrg_bt.sensors.calibration.store import CalibrationError
 from trrg_bt.sensors.markers import (
     DEFAULT_BACKGROUND_PX,
@@ -32,115 +27,28 @@ from trrg_bt.sensors.markers import (
 from trrg_bt.sensors.pipeline import TRACK_THRESHOLD_PER_PITCH
 from trrg_bt.sensors.roller_print import gel_region
 
-ANGLE_RAD = 0.1  # the rotor's angle in every frame (the renderer's sense)
-PRESS_M = 0.0003  # a broad press's peak depth
-PRESS_SIGMA_M = 0.003
-SHEAR_M = 0.0005  # the gel's peak drag along the roller
-SHEAR_SIGMA_M = 0.006
-
-
-@dataclass(frozen=True)
-class Gel:
-    """A simulated sensor with its markers: diameter and pitch along the roller (mm),
-    columns around it, ink albedo (the coating's is 0.8), camera size, unwarp scale."""
-
-    diameter_mm: float = 0.7
-    columns: int = 64
-    pitch_u_mm: float = 2.0
-    ink: float = 0.07
-    small_camera: bool = False
-    px_per_mm: float = 8.0
-
-
 GELS = {
-    "this hand's": Gel(),
-    "small dots": Gel(diameter_mm=0.4),
-    "large and sparse": Gel(diameter_mm=1.6, columns=32, pitch_u_mm=4.0),
-    "pale ink": Gel(ink=0.6),
-    "dense": Gel(diameter_mm=0.5, columns=96, pitch_u_mm=1.4),
-    "320x240 camera at 4 px/mm": Gel(small_camera=True, px_per_mm=4.0),
-    "320x240, 1 mm dots 2.5 mm apart": Gel(
+    "this hand's": GelVariant(),
+    "small dots": GelVariant(diameter_mm=0.4),
+    "large and sparse": GelVariant(diameter_mm=1.6, columns=32, pitch_u_mm=4.0),
+    "pale ink": GelVariant(ink=0.6),
+    "dense": GelVariant(diameter_mm=0.5, columns=96, pitch_u_mm=1.4),
+    "320x240 camera at 4 px/mm": GelVariant(small_camera=True, px_per_mm=4.0),
+    "320x240, 1 mm dots 2.5 mm apart": GelVariant(
         diameter_mm=1.0, columns=48, pitch_u_mm=2.5, small_camera=True, px_per_mm=4.0
     ),
 }
 
 
-class Sensor:
-    """Renders unwarped frames of one gel, and knows where its markers are."""
+class Sensor(GelVariantCamera):
+    """A gel variant's camera with the region perception measures in."""
 
-    def __init__(self, gel: Gel):
-        lens = LensModel()
-        if gel.small_camera:
-            lens = dataclasses.replace(
-                lens, width_px=320, height_px=240, fx_px=170.0, fy_px=170.0, cx_px=161.2,
-                cy_px=118.45,
-            )  # fmt: skip
-        optics = TactileOptics(lens=lens)
-        appearance = GelAppearance(
-            marker_diameter_m=gel.diameter_mm / 1000,
-            marker_columns=gel.columns,
-            marker_pitch_u_m=gel.pitch_u_mm / 1000,
-            marker_rows=int(27.0 / gel.pitch_u_mm),
-            ink_albedo=gel.ink,
-        )
-        self.gel = gel
-        self.renderer = GelRenderer(optics, appearance)
-        self.map_x, self.map_y = optics.unwarp_maps(gel.px_per_mm)
-        self.region = gel_region(self.map_x >= 0, gel.px_per_mm)
-        u, v = optics.patch_grid(*GRID_SHAPE)
-        grid_u, grid_v = np.meshgrid(u, v, indexing="ij")
-        centre_u, centre_v = np.mean(optics.u_range_rad), 0.0
-        self._du_m = optics.roller.r0_m * (grid_u - centre_u)
-        self._dv_m = np.asarray(optics.roller.radius_at(grid_u)) * (grid_v - centre_v)
+    def __init__(self, gel: GelVariant):
+        super().__init__(gel)
+        self.region = gel_region(self.visible_mask, gel.px_per_mm)
 
-    def frame(self, seed: int, *, pressed: bool = False, sheared: bool = False) -> np.ndarray:
-        r2 = self._du_m**2 + self._dv_m**2
-        depth = PRESS_M * np.exp(-r2 / (2 * PRESS_SIGMA_M**2)) if pressed else None
-        shear = None
-        if sheared:
-            shear = np.zeros((*GRID_SHAPE, 2))
-            shear[..., 0] = SHEAR_M * np.exp(-r2 / (2 * SHEAR_SIGMA_M**2))
-            depth = np.zeros(GRID_SHAPE) if depth is None else depth
-        raw = self.renderer.render(
-            depth, shear, roller_angle_rad=ANGLE_RAD, rng=np.random.default_rng(seed)
-        )
-        return cv2.remap(raw, self.map_x, self.map_y, cv2.INTER_LINEAR)
-
-    def true_centres(self, *, interior: bool = True) -> np.ndarray:
-        """The markers' centres (col, row) with nothing in contact, in the gel region
-        (`interior`: a diameter or more inside its edge, where none is cut)."""
-        o, a = self.renderer.optics, self.renderer.appearance
-        rows_px, cols_px = self.map_x.shape
-        u0, u1 = o.u_range_rad
-        u = u0 + (a.marker_first_row_m + a.marker_pitch_u_m * np.arange(a.marker_rows)) / (
-            o.roller.r0_m
-        )
-        v_rotor = (np.arange(a.marker_columns) + 0.5) * 2 * math.pi / a.marker_columns
-        v = np.mod(v_rotor + ANGLE_RAD + math.pi, 2 * math.pi) - math.pi
-        col = (u - u0) / (u1 - u0) * cols_px - 0.5
-        row = (o.patch_half_angle_rad - v) / (2 * o.patch_half_angle_rad) * rows_px - 0.5
-        cc, rr = np.meshgrid(col, row)
-        centres = np.column_stack([cc.ravel(), rr.ravel()])
-        margin = round(self.gel.diameter_mm * self.gel.px_per_mm) + 1
-        inner = cv2.erode(self.region.astype(np.uint8), np.ones((2 * margin + 1,) * 2, np.uint8))
-        r, c = np.rint(centres[:, 1]).astype(int), np.rint(centres[:, 0]).astype(int)
-        inside = (r >= 0) & (r < rows_px) & (c >= 0) & (c < cols_px)
-        centres = centres[inside]
-        if not interior:
-            return centres
-        return centres[inner[r[inside], c[inside]] > 0]
-
-    def shear_px(self, xy: np.ndarray) -> np.ndarray:
-        """The drag (px along the columns) at image points, from the print's layout."""
-        o = self.renderer.optics
-        rows_px, cols_px = self.map_x.shape
-        u0, u1 = o.u_range_rad
-        u = u0 + (xy[:, 0] + 0.5) / cols_px * (u1 - u0)
-        v = o.patch_half_angle_rad * (1 - 2 * (xy[:, 1] + 0.5) / rows_px)
-        du = o.roller.r0_m * (u - np.mean(o.u_range_rad))
-        dv = np.asarray(o.roller.radius_at(u)) * v
-        g = np.exp(-(du**2 + dv**2) / (2 * SHEAR_SIGMA_M**2))
-        return SHEAR_M * g * 1000 * self.gel.px_per_mm
+    def markers(self, *, interior: bool = True) -> np.ndarray:
+        return self.true_centres(self.region, interior=interior)
 
 
 def found_fraction(found: np.ndarray, interior: np.ndarray, every: np.ndarray, pitch_px: float):
@@ -169,7 +77,7 @@ def measured(sensor) -> MarkerGeometry:
 # --- measuring ------------------------------------------------------------------------------
 def test_the_markers_size_and_pitch_are_measured(sensor, measured):
     gel = sensor.gel
-    truth = sensor.true_centres()
+    truth = sensor.markers()
     true_pitch = float(np.median(cKDTree(truth).query(truth, k=2)[0][:, 1]))
     assert measured.diameter_px == pytest.approx(gel.diameter_mm * gel.px_per_mm, rel=0.25)
     assert measured.pitch_px == pytest.approx(true_pitch, rel=0.05)
@@ -192,10 +100,10 @@ def test_this_hands_markers_give_the_default_settings():
 @pytest.mark.parametrize("contact", ["none", "pressed", "pressed and sheared"])
 def test_detection_finds_the_markers_of_any_gel(sensor, measured, contact):
     image = sensor.frame(4, pressed=contact != "none", sheared="sheared" in contact)
-    interior, every = sensor.true_centres(), sensor.true_centres(interior=False)
+    interior, every = sensor.markers(), sensor.markers(interior=False)
     if "sheared" in contact:
-        interior = interior + np.column_stack([sensor.shear_px(interior), 0 * interior[:, 0]])
-        every = every + np.column_stack([sensor.shear_px(every), 0 * every[:, 0]])
+        interior = interior + np.column_stack([sensor.drag_px(interior), 0 * interior[:, 0]])
+        every = every + np.column_stack([sensor.drag_px(every), 0 * every[:, 0]])
     found = detect(image, mask=sensor.region, geometry=measured)
     recall, precision, rms_px = found_fraction(found, interior, every, measured.pitch_px)
     assert recall >= 0.95
@@ -209,7 +117,7 @@ def test_the_defaults_alone_miss_markers_unlike_this_hands():
     for name in ("large and sparse", "pale ink"):
         sensor = Sensor(GELS[name])
         image = sensor.frame(5)
-        assert len(detect(image, mask=sensor.region)) < 0.1 * len(sensor.true_centres())
+        assert len(detect(image, mask=sensor.region)) < 0.1 * len(sensor.markers())
 
 
 def test_tracking_with_the_pitch_threshold_follows_a_pressed_sheared_gel(sensor, measured):
@@ -221,13 +129,13 @@ def test_tracking_with_the_pitch_threshold_follows_a_pressed_sheared_gel(sensor,
         reference, current, threshold_px=TRACK_THRESHOLD_PER_PITCH * measured.pitch_px, seed=1
     )
     assert result.matched.mean() >= 0.95
-    expected = sensor.shear_px(reference)
-    core = (expected > 0.5 * SHEAR_M * 1000 * sensor.gel.px_per_mm) & result.matched
+    expected = sensor.drag_px(reference)
+    core = (expected > 0.5 * sensor.peak_drag_px()) & result.matched
     assert core.sum() >= 3
     error_px = result.displacement_px[core, 0] - expected[core]
     # the drag (2-4 px), give or take the press's parallax (0.3 mm deep: ~1 px at 8 px/mm)
     assert abs(np.median(error_px)) <= 0.15 * sensor.gel.px_per_mm
-    far = expected < 0.01 * SHEAR_M * 1000 * sensor.gel.px_per_mm
+    far = expected < 0.01 * sensor.peak_drag_px()
     assert np.abs(result.displacement_px[far & result.matched]).max() < 1.0
 
 
