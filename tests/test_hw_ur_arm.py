@@ -21,7 +21,8 @@ import pytest
 import rtde_control
 from leftovers import children_of
 
-from trrg_bt.drivers.hardware.emulators.ur_controller import PORTS, URControllerEmulator
+from trrg_bt.drivers.hardware.emulators.ur_controller import PORTS
+from trrg_bt.drivers.hardware.emulators.ur_controller_process import URControllerEmulator
 from trrg_bt.drivers.hardware.ur_arm import URArm
 from trrg_bt.errors import DriverFault, StartupError
 from trrg_bt.hal.arm import Pose

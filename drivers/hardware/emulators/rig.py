@@ -40,7 +40,10 @@ from trrg_bt.drivers.hardware.config import BaseJointSettings
 from trrg_bt.drivers.hardware.emulators.mjpeg_server import MJPEGServer
 from trrg_bt.drivers.hardware.emulators.motor_board import MotorBoardEmulator
 from trrg_bt.drivers.hardware.emulators.servo_bus import ServoBusEmulator, ServoSpec
-from trrg_bt.drivers.hardware.emulators.ur_controller import EmulatorError, URControllerEmulator
+from trrg_bt.drivers.hardware.emulators.ur_controller_process import (
+    EmulatorError,
+    URControllerEmulator,
+)
 from trrg_bt.errors import UsageError
 from trrg_bt.hand_model.limits import FINGERS
 

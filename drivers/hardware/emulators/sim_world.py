@@ -47,7 +47,10 @@ import numpy as np
 from trrg_bt.drivers.hardware.config import BaseJointSettings
 from trrg_bt.drivers.hardware.emulators.motor_board import EmulatedMotor
 from trrg_bt.drivers.hardware.emulators.servo_bus import ServoDrive, ServoFeedback
-from trrg_bt.drivers.hardware.emulators.ur_controller import EmulatorError, URControllerEmulator
+from trrg_bt.drivers.hardware.emulators.ur_controller_process import (
+    EmulatorError,
+    URControllerEmulator,
+)
 from trrg_bt.drivers.hardware.motor_board_protocol import MotorMode, MotorTarget
 from trrg_bt.hal.arm import Pose
 from trrg_bt.hal.hand import FingerCommand, FingerState, HandCommand

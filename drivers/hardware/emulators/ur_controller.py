@@ -8,11 +8,11 @@ kinematic TCP, the safety state, the RTDE registers, and ur_rtde's control scrip
 in Python) stepped in 500 Hz frames.
 
 The ur_rtde constructors hold the GIL while they connect, so the emulator must not share
-a Python process with its client: `URControllerEmulator` starts it as a subprocess
-(`python -m trrg_bt.drivers.hardware.emulators.ur_controller --host 127.0.0.10`) and
-talks to it over its stdin/stdout, one JSON object per line: read the emulated state,
-trigger a protective stop, drop every connection, change a setting; `freeze()` (SIGSTOP)
-hangs the whole controller and `kill()` makes it vanish.
+a Python process with its client: `ur_controller_process.URControllerEmulator` starts
+it as a subprocess (`python -m trrg_bt.drivers.hardware.emulators.ur_controller --host
+127.0.0.10`) and talks to it over its stdin/stdout, one JSON object per line (read the
+emulated state, trigger a protective stop, drop every connection, change a setting);
+`freeze()` (SIGSTOP) hangs the whole controller and `kill()` makes it vanish.
 
 What is not emulated: the primary/secondary/realtime state streams on 30001-30003 (ur_rtde
 does not read them), URScript other than ur_rtde's control script (other programs are
@@ -27,17 +27,30 @@ import json
 import math
 import os
 import selectors
-import signal
 import socket
 import struct
-import subprocess
 import sys
-import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from trrg_bt.drivers.hardware.emulators.rtde_protocol import (
+    INPUT_TYPES,
+    OUTPUT_TYPES,
+    RTDE_CONTROL_PACKAGE_PAUSE,
+    RTDE_CONTROL_PACKAGE_SETUP_INPUTS,
+    RTDE_CONTROL_PACKAGE_SETUP_OUTPUTS,
+    RTDE_CONTROL_PACKAGE_START,
+    RTDE_DATA_PACKAGE,
+    RTDE_GET_URCONTROL_VERSION,
+    RTDE_REQUEST_PROTOCOL_VERSION,
+    TYPE_FORMATS,
+    Recipe,
+    make_recipe,
+    output_getters,
+    rtde_message,
+    value_count,
+)
 from trrg_bt.drivers.hardware.emulators.ur_robot import (
     FRAME_S,
     SAFETY_MODES,
@@ -57,199 +70,6 @@ SERIAL_NUMBER = "20235500001"
 DEFAULT_START_POSE = Pose((0.40, 0.0, 0.40), (math.pi, 0.0, 0.0))  # tool z down
 _OUT_BUFFER_LIMIT = 256 * 1024  # a client this far behind misses data packages
 
-# --- RTDE, protocol version 2 ----------------------------------------------------------
-RTDE_REQUEST_PROTOCOL_VERSION = 86  # 'V'
-RTDE_GET_URCONTROL_VERSION = 118  # 'v'
-RTDE_TEXT_MESSAGE = 77  # 'M'
-RTDE_DATA_PACKAGE = 85  # 'U'
-RTDE_CONTROL_PACKAGE_SETUP_OUTPUTS = 79  # 'O'
-RTDE_CONTROL_PACKAGE_SETUP_INPUTS = 73  # 'I'
-RTDE_CONTROL_PACKAGE_START = 83  # 'S'
-RTDE_CONTROL_PACKAGE_PAUSE = 80  # 'P'
-
-_TYPE_FORMATS = {
-    "BOOL": "?",
-    "UINT8": "B",
-    "UINT32": "I",
-    "UINT64": "Q",
-    "INT32": "i",
-    "DOUBLE": "d",
-    "VECTOR3D": "3d",
-    "VECTOR6D": "6d",
-    "VECTOR6INT32": "6i",
-    "VECTOR6UINT32": "6I",
-}
-
-# Output variables of the RTDE guide (e-Series) and their types.
-OUTPUT_TYPES: dict[str, str] = {
-    "timestamp": "DOUBLE",
-    **{
-        name: "VECTOR6D"
-        for name in (
-            "target_q",
-            "target_qd",
-            "target_qdd",
-            "target_current",
-            "target_moment",
-            "actual_q",
-            "actual_qd",
-            "actual_current",
-            "actual_current_window",
-            "joint_control_output",
-            "actual_TCP_pose",
-            "actual_TCP_speed",
-            "actual_TCP_force",
-            "target_TCP_pose",
-            "target_TCP_speed",
-            "joint_temperatures",
-            "actual_joint_voltage",
-            "ft_raw_wrench",
-            "payload_inertia",
-            "actual_current_as_torque",
-            "joint_position_deviation_ratio",
-        )
-    },
-    "actual_digital_input_bits": "UINT64",
-    "actual_digital_output_bits": "UINT64",
-    "actual_execution_time": "DOUBLE",
-    "robot_mode": "INT32",
-    "joint_mode": "VECTOR6INT32",
-    "safety_mode": "INT32",
-    "safety_status": "INT32",
-    "actual_tool_accelerometer": "VECTOR3D",
-    "speed_scaling": "DOUBLE",
-    "target_speed_fraction": "DOUBLE",
-    "actual_momentum": "DOUBLE",
-    "actual_main_voltage": "DOUBLE",
-    "actual_robot_voltage": "DOUBLE",
-    "actual_robot_current": "DOUBLE",
-    "runtime_state": "UINT32",
-    "elbow_position": "VECTOR3D",
-    "elbow_velocity": "VECTOR3D",
-    "robot_status_bits": "UINT32",
-    "safety_status_bits": "UINT32",
-    "analog_io_types": "UINT32",
-    "standard_analog_input0": "DOUBLE",
-    "standard_analog_input1": "DOUBLE",
-    "standard_analog_output0": "DOUBLE",
-    "standard_analog_output1": "DOUBLE",
-    "io_current": "DOUBLE",
-    "tool_mode": "UINT32",
-    "tool_analog_input_types": "UINT32",
-    "tool_analog_input0": "DOUBLE",
-    "tool_analog_input1": "DOUBLE",
-    "tool_output_voltage": "INT32",
-    "tool_output_current": "DOUBLE",
-    "tool_temperature": "DOUBLE",
-    "tcp_force_scalar": "DOUBLE",
-    "payload": "DOUBLE",
-    "payload_cog": "VECTOR3D",
-    "script_control_line": "UINT32",
-    "collision_detection_ratio": "DOUBLE",
-    "output_bit_registers0_to_31": "UINT32",
-    "output_bit_registers32_to_63": "UINT32",
-    "input_bit_registers0_to_31": "UINT32",
-    "input_bit_registers32_to_63": "UINT32",
-    **{f"output_int_register_{i}": "INT32" for i in range(48)},
-    **{f"output_double_register_{i}": "DOUBLE" for i in range(48)},
-    **{f"input_int_register_{i}": "INT32" for i in range(48)},
-    **{f"input_double_register_{i}": "DOUBLE" for i in range(48)},
-}
-INPUT_TYPES: dict[str, str] = {
-    "input_bit_registers0_to_31": "UINT32",
-    "input_bit_registers32_to_63": "UINT32",
-    **{f"input_int_register_{i}": "INT32" for i in range(48)},
-    **{f"input_double_register_{i}": "DOUBLE" for i in range(48)},
-    **{
-        name: "UINT8"
-        for name in (
-            "standard_digital_output_mask",
-            "standard_digital_output",
-            "configurable_digital_output_mask",
-            "configurable_digital_output",
-            "tool_digital_output_mask",
-            "tool_digital_output",
-            "standard_analog_output_mask",
-            "standard_analog_output_type",
-        )
-    },
-    "standard_analog_output_0": "DOUBLE",
-    "standard_analog_output_1": "DOUBLE",
-    "speed_slider_mask": "UINT32",
-    "speed_slider_fraction": "DOUBLE",
-    "external_force_torque": "VECTOR6D",
-}
-
-
-def _count(type_name: str) -> int:
-    fmt = _TYPE_FORMATS[type_name]
-    return int(fmt[:-1]) if len(fmt) > 1 else 1
-
-
-def _output_getters(robot: Robot) -> dict[str, Callable[[], Any]]:
-    """How each output variable is read off the robot (the rest report zeros)."""
-    arm, regs = robot.arm, robot.registers
-
-    def q() -> list[float]:
-        return arm.q.tolist()
-
-    def pose() -> list[float]:
-        return arm.pose().as_list()
-
-    getters: dict[str, Callable[[], Any]] = {
-        "timestamp": lambda: robot.time_s,
-        "actual_q": q,
-        "target_q": q,
-        "actual_TCP_pose": pose,
-        "target_TCP_pose": pose,
-        "actual_TCP_speed": arm.tcp_speed,
-        "target_TCP_speed": arm.tcp_speed,
-        "robot_mode": lambda: robot.robot_mode,
-        "safety_mode": lambda: robot.safety_mode,
-        "safety_status": lambda: robot.safety_mode,
-        "runtime_state": lambda: robot.runtime_state,
-        "robot_status_bits": lambda: robot.robot_status_bits,
-        "safety_status_bits": lambda: robot.safety_status_bits,
-        "joint_mode": lambda: [253] * 6,  # JOINT_RUNNING_MODE
-        "joint_temperatures": lambda: [32.0] * 6,
-        "actual_main_voltage": lambda: 48.0,
-        "actual_robot_voltage": lambda: 48.0,
-        "speed_scaling": lambda: 1.0,
-        "target_speed_fraction": lambda: 1.0,
-        "actual_execution_time": lambda: 0.2,
-        "output_bit_registers0_to_31": lambda: regs.output_bits & 0xFFFFFFFF,
-        "output_bit_registers32_to_63": lambda: regs.output_bits >> 32,
-        "input_bit_registers0_to_31": lambda: regs.input_bits & 0xFFFFFFFF,
-        "input_bit_registers32_to_63": lambda: regs.input_bits >> 32,
-    }
-    for i in range(48):
-        getters[f"output_int_register_{i}"] = lambda i=i: regs.output_int[i]
-        getters[f"output_double_register_{i}"] = lambda i=i: regs.output_double[i]
-        getters[f"input_int_register_{i}"] = lambda i=i: regs.input_int[i]
-        getters[f"input_double_register_{i}"] = lambda i=i: regs.input_double[i]
-    for name, type_name in OUTPUT_TYPES.items():
-        if name not in getters:
-            zero = 0.0 if _TYPE_FORMATS[type_name][-1] == "d" else 0
-            count = _count(type_name)
-            value = zero if count == 1 else [zero] * count
-            getters[name] = lambda v=value: v
-    return getters
-
-
-@dataclass
-class _Recipe:
-    recipe_id: int
-    names: list[str]
-    types: list[str]
-    struct: struct.Struct
-    frequency_hz: float = 125.0
-    due: float = 0.0  # frames accumulate frequency / 500 until a package is due
-
-
-def _recipe(recipe_id: int, names: list[str], types: list[str], frequency: float) -> _Recipe:
-    fmt = ">B" + "".join(_TYPE_FORMATS[t] for t in types)
-    return _Recipe(recipe_id, names, types, struct.Struct(fmt), frequency)
-
 
 # --- client connections ----------------------------------------------------------------
 @dataclass
@@ -260,8 +80,8 @@ class _Connection:
     outbox: bytearray = field(default_factory=bytearray)
     # RTDE
     protocol_version: int = 1
-    outputs: list[_Recipe] = field(default_factory=list)
-    inputs: dict[int, _Recipe] = field(default_factory=dict)
+    outputs: list[Recipe] = field(default_factory=list)
+    inputs: dict[int, Recipe] = field(default_factory=dict)
     started: bool = False
 
 
@@ -276,7 +96,7 @@ class URControllerServer:
         self.listeners: dict[socket.socket, str] = {}
         self.connections: dict[socket.socket, _Connection] = {}
         self.input_owner: dict[str, _Connection] = {}
-        self.getters = _output_getters(robot)
+        self.getters = output_getters(robot)
         self.running = True
 
     # sockets
@@ -418,7 +238,7 @@ class URControllerServer:
                     value = cache[name]
                     values.extend(value if isinstance(value, list) else (value,))
                 payload = recipe.struct.pack(recipe.recipe_id, *values)
-                self._send(conn, _rtde_message(RTDE_DATA_PACKAGE, payload))
+                self._send(conn, rtde_message(RTDE_DATA_PACKAGE, payload))
 
     # dashboard server
     def _dashboard(self, conn: _Connection) -> None:
@@ -549,29 +369,29 @@ class URControllerServer:
                 return
             payload = bytes(conn.inbox[3:size])
             del conn.inbox[:size]
-            self._rtde_message(conn, kind, payload)
+            self._answer_rtde(conn, kind, payload)
             if conn.sock not in self.connections:
                 return
 
-    def _rtde_message(self, conn: _Connection, kind: int, payload: bytes) -> None:
+    def _answer_rtde(self, conn: _Connection, kind: int, payload: bytes) -> None:
         if kind == RTDE_REQUEST_PROTOCOL_VERSION:
             (version,) = struct.unpack(">H", payload[:2])
             accepted = version in (1, 2)
             if accepted:
                 conn.protocol_version = version
-            self._send(conn, _rtde_message(kind, bytes([1 if accepted else 0])))
+            self._send(conn, rtde_message(kind, bytes([1 if accepted else 0])))
         elif kind == RTDE_GET_URCONTROL_VERSION:
-            self._send(conn, _rtde_message(kind, struct.pack(">IIII", *CONTROLLER_VERSION)))
+            self._send(conn, rtde_message(kind, struct.pack(">IIII", *CONTROLLER_VERSION)))
         elif kind == RTDE_CONTROL_PACKAGE_SETUP_OUTPUTS:
             self._setup_outputs(conn, payload)
         elif kind == RTDE_CONTROL_PACKAGE_SETUP_INPUTS:
             self._setup_inputs(conn, payload)
         elif kind == RTDE_CONTROL_PACKAGE_START:
             conn.started = True
-            self._send(conn, _rtde_message(kind, b"\x01"))
+            self._send(conn, rtde_message(kind, b"\x01"))
         elif kind == RTDE_CONTROL_PACKAGE_PAUSE:
             conn.started = False
-            self._send(conn, _rtde_message(kind, b"\x01"))
+            self._send(conn, rtde_message(kind, b"\x01"))
         elif kind == RTDE_DATA_PACKAGE:
             self._apply_inputs(conn, payload)
         else:
@@ -587,11 +407,11 @@ class URControllerServer:
         ok = names and "NOT_FOUND" not in types and 0 < frequency <= 500
         recipe_id = len(conn.outputs) + 1 if ok else 0
         if ok:
-            conn.outputs.append(_recipe(recipe_id, names, types, frequency))
+            conn.outputs.append(make_recipe(recipe_id, names, types, frequency))
             self.robot.log(f"RTDE outputs {recipe_id}: {len(names)} at {frequency:g} Hz: {names}")
         else:
             self.robot.log(f"RTDE output setup refused: {dict(zip(names, types, strict=True))}")
-        self._send(conn, _rtde_message(79, bytes([recipe_id]) + ",".join(types).encode()))
+        self._send(conn, rtde_message(79, bytes([recipe_id]) + ",".join(types).encode()))
 
     def _setup_inputs(self, conn: _Connection, payload: bytes) -> None:
         names = [n for n in payload.decode("utf-8", "replace").split(",") if n]
@@ -604,15 +424,15 @@ class URControllerServer:
                 types.append("IN_USE")
             else:
                 types.append(INPUT_TYPES[name])
-        ok = names and all(t in _TYPE_FORMATS for t in types)
+        ok = names and all(t in TYPE_FORMATS for t in types)
         recipe_id = 0
         if ok:
             recipe_id = len(conn.inputs) + 1
-            conn.inputs[recipe_id] = _recipe(recipe_id, names, types, 0.0)
+            conn.inputs[recipe_id] = make_recipe(recipe_id, names, types, 0.0)
             for name in names:
                 self.input_owner[name] = conn
         self.robot.log(f"RTDE inputs {recipe_id}: {dict(zip(names, types, strict=True))}")
-        self._send(conn, _rtde_message(73, bytes([recipe_id]) + ",".join(types).encode()))
+        self._send(conn, rtde_message(73, bytes([recipe_id]) + ",".join(types).encode()))
 
     def _apply_inputs(self, conn: _Connection, payload: bytes) -> None:
         recipe = conn.inputs.get(payload[0]) if payload else None
@@ -623,7 +443,7 @@ class URControllerServer:
         regs = self.robot.registers
         now = self.robot.time_s
         for name, type_name in zip(recipe.names, recipe.types, strict=True):
-            count = _count(type_name)
+            count = value_count(type_name)
             value, values = (values[0] if count == 1 else values[:count]), values[count:]
             self.robot.input_updates[name] = now
             if name.startswith("input_int_register_"):
@@ -634,10 +454,6 @@ class URControllerServer:
                 regs.input_bits = (regs.input_bits & ~0xFFFFFFFF) | value
             elif name == "input_bit_registers32_to_63":
                 regs.input_bits = (regs.input_bits & 0xFFFFFFFF) | (value << 32)
-
-
-def _rtde_message(kind: int, payload: bytes) -> bytes:
-    return struct.pack(">HB", len(payload) + 3, kind) + payload
 
 
 # --- the control channel (the emulator's stdin/stdout) ---------------------------------
@@ -759,153 +575,6 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         server.close()
     return 0
-
-
-class EmulatorError(RuntimeError):
-    """The emulator did not start or did not answer."""
-
-
-class URControllerEmulator:
-    """A UR controller emulator in a subprocess of its own, on its own loopback address.
-
-    `start()` returns once every port listens. `kill()` makes the controller vanish at once
-    (SIGKILL: connections reset, ports close); `close()` ends it politely and is safe to
-    call twice.
-    """
-
-    def __init__(
-        self,
-        host: str = "127.0.0.10",
-        *,
-        remote_control: bool = True,
-        robot_mode: str = "RUNNING",
-        protective_stop: bool = False,
-        unlock_delay_s: float = 5.0,
-        start_pose: Pose | None = None,
-        silent_rtde: bool = False,
-        startup_timeout_s: float = 10.0,
-    ):
-        self.host = host
-        self.startup_timeout_s = startup_timeout_s
-        self.args = ["--host", host, "--robot-mode", robot_mode]
-        self.args += ["--unlock-delay-s", str(unlock_delay_s)]
-        if not remote_control:
-            self.args.append("--local-control")
-        if protective_stop:
-            self.args.append("--protective-stop")
-        if silent_rtde:
-            self.args.append("--silent-rtde")
-        if start_pose is not None:
-            self.args += ["--start-pose", *(repr(v) for v in start_pose.as_list())]
-        self.process: subprocess.Popen | None = None
-        self._lines = bytearray()
-        self._channel = threading.Lock()  # one request and its reply at a time
-
-    def start(self) -> URControllerEmulator:
-        command = [sys.executable, "-m", __spec__.name if __spec__ else __name__, *self.args]
-        self.process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-        ready = self._read_line(self.startup_timeout_s)
-        if not ready.get("ready"):
-            self.close()
-            raise EmulatorError(f"UR controller emulator on {self.host}: {ready.get('error')}")
-        return self
-
-    def __enter__(self) -> URControllerEmulator:
-        return self.start() if self.process is None else self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    @property
-    def alive(self) -> bool:
-        return self.process is not None and self.process.poll() is None
-
-    def request(self, op: str, timeout_s: float = 5.0, **args: Any) -> dict[str, Any]:
-        """One control-channel request and its reply; safe to call from several threads."""
-        with self._channel:
-            if not self.alive:
-                raise EmulatorError(f"UR controller emulator on {self.host} is not running")
-            assert self.process is not None and self.process.stdin is not None
-            try:
-                self.process.stdin.write((json.dumps({"op": op, **args}) + "\n").encode())
-                self.process.stdin.flush()
-            except (BrokenPipeError, ValueError) as error:  # it exited, or was closed
-                raise EmulatorError(f"UR controller emulator on {self.host}: {error}") from None
-            reply = self._read_line(timeout_s)
-        if not reply.get("ok"):
-            raise EmulatorError(f"UR controller emulator: {op}: {reply.get('error')}")
-        return reply
-
-    def state(self) -> dict[str, Any]:
-        return self.request("state")
-
-    def protective_stop(self, why: str = "control channel") -> None:
-        self.request("protective_stop", why=why)
-
-    def drop_connections(self) -> int:
-        return int(self.request("drop_connections")["dropped"])
-
-    def freeze(self) -> None:
-        """The controller hangs (SIGSTOP): sockets stay open, nothing is sent or answered;
-        the kernel still completes new TCP connections."""
-        if self.alive:
-            assert self.process is not None
-            self.process.send_signal(signal.SIGSTOP)
-
-    def thaw(self) -> None:
-        if self.alive:
-            assert self.process is not None
-            self.process.send_signal(signal.SIGCONT)
-
-    def set(self, **settings: Any) -> None:
-        """remote_control, robot_mode (int), safety_mode (int), unlock_delay_s."""
-        self.request("set", **settings)
-
-    def last_script(self) -> str:
-        """The last program a client sent to a script port (ur_rtde's control script)."""
-        return str(self.request("last_script")["script"])
-
-    def kill(self) -> None:
-        """The controller vanishes: SIGKILL, no goodbye on any socket."""
-        if self.process is not None and self.process.poll() is None:
-            self.process.kill()
-            self.process.wait(5.0)
-
-    def close(self) -> None:
-        process, self.process = self.process, None
-        if process is None:
-            return
-        if process.poll() is None:
-            try:
-                assert process.stdin is not None
-                process.stdin.close()  # EOF: the emulator closes its ports and exits
-                process.wait(3.0)
-            except (OSError, subprocess.TimeoutExpired):
-                process.kill()
-                process.wait(5.0)
-        for stream in (process.stdin, process.stdout):
-            if stream is not None:
-                stream.close()
-
-    def _read_line(self, timeout_s: float) -> dict[str, Any]:
-        assert self.process is not None and self.process.stdout is not None
-        fd = self.process.stdout.fileno()
-        deadline = time.monotonic() + timeout_s
-        while b"\n" not in self._lines:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                raise EmulatorError(f"UR controller emulator on {self.host} did not answer")
-            with selectors.DefaultSelector() as selector:
-                selector.register(fd, selectors.EVENT_READ)
-                if not selector.select(remaining):
-                    continue
-            data = os.read(fd, 65536)
-            if not data:
-                raise EmulatorError(f"UR controller emulator on {self.host} exited")
-            self._lines += data
-        line, _, rest = self._lines.partition(b"\n")
-        self._lines = bytearray(rest)
-        return json.loads(line)
 
 
 if __name__ == "__main__":
