@@ -61,10 +61,11 @@ def contact_features(
     mm2_per_px = 1.0 / px_per_mm**2
     above = (depth > contact_depth_mm).astype(np.uint8)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(above, connectivity=8)
-    keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] * mm2_per_px >= min_area_mm2) + 1
-    mask = np.isin(labels, keep) if keep.size else np.zeros(depth.shape, bool)
-    if not mask.any():
-        return ContactFeatures(False, mask)
+    kept = stats[:, cv2.CC_STAT_AREA] * mm2_per_px >= min_area_mm2
+    kept[0] = False  # the background
+    if not kept.any():
+        return ContactFeatures(False, np.zeros(depth.shape, bool))
+    mask = kept[labels]  # a lookup per label: several times faster than np.isin
     rows, cols = np.nonzero(mask)
     weights = depth[rows, cols].astype(float)
     total = weights.sum()
@@ -72,8 +73,9 @@ def contact_features(
     if not core.any():  # a flat contact: every pixel at the peak
         core = weights
     col_c, row_c = float(cols @ core / core.sum()), float(rows @ core / core.sum())
-    d_col, d_row = cols - cols.mean(), rows - rows.mean()
-    covariance = np.cov(np.stack([d_col, d_row])) if rows.size > 1 else np.zeros((2, 2))
+    offsets = np.stack([cols, rows]).astype(float)
+    offsets -= offsets.mean(axis=1, keepdims=True)
+    covariance = offsets @ offsets.T / (rows.size - 1) if rows.size > 1 else np.zeros((2, 2))
     eigenvalues, eigenvectors = np.linalg.eigh(covariance)
     order = eigenvalues.argsort()[::-1]
     eigenvalues = np.clip(eigenvalues[order], 0.0, None)

@@ -55,8 +55,18 @@ BALL_RADIUS_MM = 4.0  # the calibration ball (a published fact of the rig)
 # Presses 0.3-1 mm deep at the gel's ~15 N/mm, each at its own place on the patch (the
 # scene's seed). In shallower ones the gel's spread rounds the rim that the ball's cap
 # labels (at 2 N the cap's slopes are twice the gel's), and the model learned to over-read.
+# Deeper ones (18 and 22 N added, in a trial with presses over +-18 x +-10 mm) read
+# 1.2-1.5 mm presses nearer their depth (gain 0.87 against 0.82) but every press worse in
+# shape (depth RMSE 262 against 193 um).
 PRESS_FORCES_N = (5.0, 6.5, 8.0, 10.0, 12.0, 15.0)
 PRESSES_PER_FORCE = 3
+# A press whose load cell reads less than this share of the commanded force did not press
+# the ball home (the ball out of the finger's reach: on the simulator, before its scene
+# moved the ball out where the barrel narrows, 3 of 24 places far along and high read
+# ~0 N): its image would teach the model slopes the frame does not show, so another place
+# is pressed instead.
+MIN_PRESS_FORCE_SHARE = 0.5
+MAX_PRESS_ATTEMPTS_PER_PRESS = 4  # seeds tried for one press before the procedure gives up
 SHEAR_STEPS_M = (0.0003, 0.0006, -0.0003, -0.0006)  # sideways pushes of the pressed roller
 SHEAR_PRESS_N = 4.0
 # The change in shading falls off towards the contact's rim: the half-level contour of the
@@ -243,16 +253,39 @@ def calibrate_photometric(
     """Ball presses -> colour-to-gradient model and normal stiffness; pushes -> shear."""
     result = {}
     for finger in unwarpers:
-        presses: list[Press] = []
-        seed = 0
-        for force_n in PRESS_FORCES_N:
-            for _ in range(PRESSES_PER_FORCE):
-                presses.append(_press(open_scene, seed, finger, force_n, unwarpers, references))
-                seed += 1
+        presses = _pressed_home(open_scene, finger, unwarpers, references)
         model, normal = fit_presses(presses, px_per_mm, finger)
         shear = _shear_stiffness(open_scene, finger, unwarpers, references, model, px_per_mm)
         result[finger] = (model, GelStiffness(normal, shear))
     return result
+
+
+def _pressed_home(open_scene, finger, unwarpers, references) -> list[Press]:
+    """`PRESSES_PER_FORCE` presses at each of `PRESS_FORCES_N`, each scene seed a new place;
+    a press the load cell read under `MIN_PRESS_FORCE_SHARE` of its force is left out and
+    the next seed pressed instead.
+
+    Raises:
+        ProcedureError: `MAX_PRESS_ATTEMPTS_PER_PRESS` presses in a row left out (the ball
+            is not where the scene puts it).
+    """
+    presses: list[Press] = []
+    wanted = [f for f in PRESS_FORCES_N for _ in range(PRESSES_PER_FORCE)]
+    seed = 0
+    for force_n in wanted:
+        for _ in range(MAX_PRESS_ATTEMPTS_PER_PRESS):
+            press = _press(open_scene, seed, finger, force_n, unwarpers, references)
+            seed += 1
+            if press.normal_n >= MIN_PRESS_FORCE_SHARE * force_n:
+                presses.append(press)
+                break
+        else:
+            raise ProcedureError(
+                f"finger {finger}: {MAX_PRESS_ATTEMPTS_PER_PRESS} presses in a row at"
+                f" {force_n:g} N read under {MIN_PRESS_FORCE_SHARE:.0%} of it on the load"
+                " cell: is the calibration ball in place?"
+            )
+    return presses
 
 
 def _hand_facing_ball(backend: Backend, finger: str) -> None:

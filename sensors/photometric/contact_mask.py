@@ -138,10 +138,11 @@ def shallow_seed(
     above = cv2.compare(level, seed_threshold, cv2.CMP_GT)
     count, labels, stats, _ = cv2.connectedComponentsWithStats(above, connectivity=8)
     cells = SEED_MIN_AREA_PX / SEED_CELL_PX**2
-    keep = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= cells) + 1
-    if not keep.size:
+    keep = stats[:, cv2.CC_STAT_AREA] >= cells
+    keep[0] = False  # the background
+    if not keep.any():
         return None
-    cells_kept = np.isin(labels, keep).view(np.uint8)
+    cells_kept = keep[labels].view(np.uint8)
     height, width = frame.shape[:2]
     seed = np.repeat(np.repeat(cells_kept, SEED_CELL_PX, axis=0), SEED_CELL_PX, axis=1)
     grown = np.zeros((height, width), bool)
@@ -196,10 +197,12 @@ def grow_contact(
     within[in_crop(reach, window)] = True
     seeds = strong[window]
     weak = ((change > grow_threshold) & within) | seeds
-    _, labels = cv2.connectedComponents(weak.view(np.uint8))
-    kept = np.unique(labels[seeds])
+    count, labels = cv2.connectedComponents(weak.view(np.uint8))
+    kept = np.zeros(count, bool)  # a lookup per label: several times faster than np.isin
+    kept[labels[seeds]] = True
+    kept[0] = False
     grown = np.zeros(image_shape, bool)
-    grown[window] = _solid_regions(np.isin(labels, kept[kept > 0])) | seeds
+    grown[window] = _solid_regions(kept[labels]) | seeds
     return grown, window, frame_f, background_f
 
 
