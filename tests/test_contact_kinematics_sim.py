@@ -61,7 +61,7 @@ def roll(backend, targets) -> None:
 
 @pytest.mark.parametrize("seed", [0, 2])
 def test_pen_spins_at_the_commanded_rate(seed):
-    backend = make_sim("pen", seed)
+    backend = make_sim("pen", seed, ideal_hand=True)
     radius_m = backend.config.objects[0].radius_m
     grasp_and_lift(backend, force_n=5.0)
     rate_rad_s = 7.0
@@ -86,7 +86,7 @@ SCREW_DURATION_S = 0.3
 def screw_run(pitch_m_per_rad: float):
     """Ball between the rollers crossed by the inverse map for a screw about y: the
     targets, and the ball's rotation and travel (tool frame) over SCREW_DURATION_S."""
-    backend = make_sim("sphere", 0)
+    backend = make_sim("sphere", 0, ideal_hand=True)
     radius_m = backend.config.objects[0].radius_m
     grasp_and_lift(backend, force_n=5.0)
     twist = ObjectTwist.screw("y", SCREW_RATE_RAD_S, pitch_m_per_rad)

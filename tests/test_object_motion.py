@@ -116,7 +116,7 @@ class PenWatch:
 
 
 def spin_pen(node: str, extra: str = "", seed: int = 0):
-    backend = make_sim("pen", seed)
+    backend = make_sim("pen", seed, ideal_hand=True, undisturbed=True)  # the rates' bounds
     watch = PenWatch()
     text = SPIN.replace("NODE", node).replace("EXTRA", extra)
     result, board = run_yaml(text, backend, observers=[watch])

@@ -217,7 +217,7 @@ def true_along_n(backend, finger: str, frame) -> float:
 def test_a_pen_grasp_without_tangential_load_reads_little_shear_along_the_roller(
     seed, sim_calibrated
 ):
-    backend = make_sim("pen", seed)
+    backend = make_sim("pen", seed, ideal_hand=True, undisturbed=True)  # no tangential load
     sensors = {f: TactileSensor(backend, f) for f in ("A", "B")}
     grasp(backend, 5.0, settle_s=0.6)
     for finger, frames in frames_after(backend, sensors, 0.2).items():

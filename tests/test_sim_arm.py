@@ -85,7 +85,7 @@ def test_move_linear_turns_the_tool_with_the_progress():
 
 
 def test_rotate_wrist_turns_about_tool_z_and_carries_the_fingers():
-    backend = make_sim("empty")
+    backend = make_sim("empty", ideal_hand=True)
     arm = backend.devices.arm
     start = arm.read().tcp_pose
     roller = backend.scene.fingers["A"].roller_body

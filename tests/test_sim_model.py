@@ -82,7 +82,7 @@ def _world_axis(backend, joint: str) -> np.ndarray:
 def test_joint_axes_follow_the_hal_sign_convention(pivot_rad):
     """Tool down (tool y = world -y): positive roller turns are about tool -y = world +y at
     pivot 0, for both fingers; positive pivots turn about each finger's outward normal."""
-    backend = make_sim("empty", pivot_start_rad=(pivot_rad, pivot_rad))
+    backend = make_sim("empty", ideal_hand=True, pivot_start_rad=(pivot_rad, pivot_rad))
     for finger in ("A", "B"):
         pivot_axis = _world_axis(backend, f"{finger}_pivot")
         outward = 1.0 if finger == "A" else -1.0

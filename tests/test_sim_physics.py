@@ -55,7 +55,7 @@ def material_point_travel_m(before, after, point_m) -> np.ndarray:
 def test_pen_spins_at_roller_speed_times_radius_ratio(seed):
     """Both rollers at +2 rad/s: their facing surfaces move in opposite senses along tool z
     (the HAL convention), so the pen spins about its axis at w_pen = w_roller R / r."""
-    backend = make_sim("pen", seed)
+    backend = make_sim("pen", seed, ideal_hand=True)
     radius_m = backend.config.objects[0].radius_m
     grasp_and_lift(backend, force_n=5.0)
     hand = backend.devices.hand
@@ -75,7 +75,7 @@ def test_pen_spins_at_roller_speed_times_radius_ratio(seed):
 def test_rollers_pivoted_90_deg_slide_the_pen_along_its_axis():
     """Both pivots at 90 deg turn the roller axes along tool z: equal roller speeds now move
     both contact surfaces along the pen's axis, which slides by (roller angle) x R."""
-    backend = make_sim("pen", 1)
+    backend = make_sim("pen", 1, ideal_hand=True)
     grasp_and_lift(backend, force_n=5.0)
     hand = backend.devices.hand
     for finger in FINGERS:
@@ -104,7 +104,7 @@ def pinch_deck_edge(backend, force_n: float = 4.0) -> None:
 @pytest.mark.parametrize("seed", [0, 1])
 def test_bottom_card_moves_by_roller_angle_times_radius(seed):
     """Roller A under the pinched deck edge pulls the bottom card out by (roller angle) x R."""
-    backend = make_sim("card_deck", seed)
+    backend = make_sim("card_deck", seed, ideal_hand=True)
     pinch_deck_edge(backend)
     truth = backend.ground_truth()
     bottom = f"card_{len(truth.objects) - 1}"
@@ -138,7 +138,7 @@ def test_crossed_rollers_screw_the_sphere_with_pitch_r_tan_pivot(pivot_deg):
     spin about x at zero). Translation along, and rotation about, the same axis y: a screw
     with pitch |v| / |W| = r_s tan(theta) (zero at theta = 0, infinite at 90 deg).
     """
-    backend = make_sim("sphere", 0)
+    backend = make_sim("sphere", 0, ideal_hand=True)
     radius_m = backend.config.objects[0].radius_m
     grasp_and_lift(backend, force_n=5.0)
     hand = backend.devices.hand
@@ -164,7 +164,7 @@ def test_crossed_rollers_screw_the_sphere_with_pitch_r_tan_pivot(pivot_deg):
 def test_grip_force_never_exceeds_the_commanded_limit_at_any_physics_step():
     """The base servo's force (what the HAL reads) stays within the current limit, step by
     step, as the limit is raised and lowered; at rest the contact force equals it."""
-    backend = make_sim("pen", 0)
+    backend = make_sim("pen", 0, ideal_hand=True)
     hand = backend.devices.hand
     hand.read()
     peaks = []
@@ -191,7 +191,7 @@ def test_grip_force_never_exceeds_the_commanded_limit_at_any_physics_step():
 def test_a_finger_moving_freely_reads_no_contact_force():
     """The base profile accelerates gently, so free motion stays under the grasp node's
     0.5 N touch threshold: only an object makes the force reading rise."""
-    backend = make_sim("empty")
+    backend = make_sim("empty", ideal_hand=True)
     hand = backend.devices.hand
     hand.read()
     for finger in FINGERS:
@@ -208,7 +208,7 @@ def test_a_finger_moving_freely_reads_no_contact_force():
 
 
 def test_force_limit_rises_at_the_ramp_rate_and_is_clamped_to_the_hardware_maximum():
-    backend = make_sim("pen", 0)
+    backend = make_sim("pen", 0, ideal_hand=True)
     hand = backend.devices.hand
     hand.read()
     over = FingerCommand(grip_position_m=0.0, grip_force_limit_n=500.0)
@@ -224,7 +224,7 @@ def test_force_limit_rises_at_the_ramp_rate_and_is_clamped_to_the_hardware_maxim
 
 
 def test_pivot_range_is_enforced():
-    backend = make_sim("empty")
+    backend = make_sim("empty", ideal_hand=True)
     hand = backend.devices.hand
     state = hand.read()
     with pytest.raises(ValueError, match="pivot"):
@@ -248,7 +248,7 @@ def test_pivot_range_is_enforced():
 
 
 def test_roller_position_mode_walks_to_the_angle_at_the_speed_limit():
-    backend = make_sim("empty")
+    backend = make_sim("empty", ideal_hand=True)
     hand = backend.devices.hand
     hand.read()
     hand.A.command_roller_angle(1.0)  # position mode, at most 10 rad/s
@@ -263,7 +263,7 @@ def test_roller_position_mode_walks_to_the_angle_at_the_speed_limit():
 
 def test_zero_roller_command_holds_against_the_other_roller():
     """Non-backdrivable: A at zero command holds its angle while B rolls the pen."""
-    backend = make_sim("pen", 0)
+    backend = make_sim("pen", 0, ideal_hand=True)
     grasp_and_lift(backend, force_n=5.0)
     hand = backend.devices.hand
     start = backend.ground_truth().fingers["A"]
@@ -278,7 +278,7 @@ def test_zero_roller_command_holds_against_the_other_roller():
 def test_backlash_separates_the_true_roller_angle_from_the_motor_angle():
     """Driving a load (the pinched bottom card), the roller trails the motor by half the dead band, on
     whichever side the motor pulls it."""
-    backend = make_sim("card_deck", 0)
+    backend = make_sim("card_deck", 0, ideal_hand=True)
     pinch_deck_edge(backend)
     hand = backend.devices.hand
     half_rad = backend.config.hand.backlash_rad / 2
@@ -299,7 +299,7 @@ def test_backlash_separates_the_true_roller_angle_from_the_motor_angle():
 
 
 def test_a_held_pen_follows_the_arm_without_slipping():
-    backend = make_sim("pen", 0)
+    backend = make_sim("pen", 0, ideal_hand=True)
     grasp_and_lift(backend, force_n=5.0)
     before = backend.ground_truth()
     move_by(backend, (0.03, -0.02, 0.03), speed_m_s=0.2)
@@ -311,7 +311,7 @@ def test_a_held_pen_follows_the_arm_without_slipping():
 
 # --- determinism ---------------------------------------------------------------------------
 def _trajectory(seed: int) -> np.ndarray:
-    backend = make_sim("pen", seed)
+    backend = make_sim("pen", seed, ideal_hand=True)
     grasp(backend, force_n=4.0, settle_s=0.3)
     hand = backend.devices.hand
     for finger in FINGERS:

@@ -246,6 +246,7 @@ class SimBackend(Backend):
                 roller_velocity_rad_s=float(data.qvel[ids.motor_dof] + data.qvel[ids.backlash_dof]),
                 contact_normal_force_n=normal_n,
                 contact_force_n=tuple(float(v) for v in net),
+                gearbox_angle_rad=float(data.qpos[ids.motor_qpos]),
             )
         return SimGroundTruth(
             time_s=self.clock.now_s() if time_s is None else time_s,
@@ -293,8 +294,9 @@ class SimBackend(Backend):
         angles = {}
         for name in FINGERS:
             ids = self.scene.fingers[name]
-            motor = float(data.qpos[ids.motor_qpos])
-            angles[name] = (motor + float(data.qpos[ids.backlash_qpos]), motor)
+            gearbox = float(data.qpos[ids.motor_qpos])
+            read = gearbox / self.drives.roller_motion_scale(name)  # what the encoder says
+            angles[name] = (gearbox + float(data.qpos[ids.backlash_qpos]), read)
         self.history.record(time_s, angles)
 
     def _check_physics(self) -> None:

@@ -8,7 +8,8 @@ run: the MJCF is generated from it (model.py) and MuJoCo is deterministic.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 from trrg_bt.hal.arm import Pose
 from trrg_bt.hand_model.limits import FINGERS, MAX_GRIP_FORCE_N, MAX_GRIP_POSITION_M
@@ -19,6 +20,7 @@ Vector3 = tuple[float, float, float]
 
 ROLLER_GEAR_RATIO = 331.0  # paper: sized for 68.3 N at a rolling resistance of 0.4
 TOOL_DOWN_RAD: Vector3 = (math.pi, 0.0, 0.0)  # TCP rotation vector with tool z at the table
+NOMINAL_BACKLASH_RAD = math.radians(0.5)  # the ideal hand's gear dead band
 
 
 @dataclass(frozen=True)
@@ -71,10 +73,20 @@ class HandParams:
     roller_stiffness_n_m_rad: float = 50.0  # motor position loop, seen at the roller
     roller_damping_n_m_s_rad: float = 0.12
     roller_armature_kg_m2: float = 1.0e-4  # motor rotor x 331^2
-    backlash_rad: float = math.radians(0.5)  # total dead band between motor and roller
+    backlash_rad: float = NOMINAL_BACKLASH_RAD  # total dead band between motor and roller
     backlash_friction_n_m: float = 2.0e-4  # gear-mesh drag inside the dead band
     roller_friction: float = 1.2  # gel; contacts take the larger of two geoms' values
     arm_armature: float = 1.0e3  # the flange's prescribed joint: contacts barely move it
+    # A build's errors, per finger (A, B); the defaults are the nominal hand (scenes.py draws
+    # them per seed, docs/simulator.md "The imperfect hand"). Roller radius: the gel cast
+    # thicker or thinner, the same all along the roller. Roller motion scale: how far the
+    # roller truly turns per radian its motor encoder reports (and is commanded), from the
+    # gearbox's true ratio and the motor board's speed loop. Base-joint zero: where the
+    # roller surface truly is minus where the base joint reads (the four-bar's assembly
+    # and the servo horn's zero); commands and readings are in the read frame.
+    roller_radius_error_m: tuple[float, float] = (0.0, 0.0)
+    roller_motion_scale: tuple[float, float] = (1.0, 1.0)
+    grip_zero_error_m: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         for name in (
@@ -101,10 +113,54 @@ class HandParams:
                 f" got {self.pivot_zero_error_rad}"
             )
 
+        _check_pair("roller_radius_error_m", self.roller_radius_error_m, 0.002)
+        _check_pair("grip_zero_error_m", self.grip_zero_error_m, 0.005)
+        if len(self.roller_motion_scale) != 2 or any(
+            not 0.8 < s < 1.2 for s in self.roller_motion_scale
+        ):
+            raise ValueError(
+                "hand roller_motion_scale must be two factors (A, B) within 0.8-1.2,"
+                f" got {self.roller_motion_scale}"
+            )
+
     @property
     def roller_radius_m(self) -> float:
-        """Roller radius at mid-length (20 mm)."""
+        """Nominal roller radius at mid-length (20 mm): what the hand's software assumes."""
         return self.roller.mid_radius_m
+
+    def roller_geometry(self, finger: str) -> RollerGeometry:
+        """`finger`'s roller as built: the nominal barrel, its gel `roller_radius_error_m`
+        thicker all along (a smaller D0 grows every radius by the same amount)."""
+        error_m = self.roller_radius_error_m[FINGERS.index(finger)]
+        if error_m == 0.0:
+            return self.roller
+        return replace(self.roller, d0_m=self.roller.d0_m - error_m)
+
+    def nominal(self) -> HandParams:
+        """This hand without its build's errors: the design as drawn (the ideal hand)."""
+        return replace(
+            self,
+            pivot_zero_error_rad=(0.0, 0.0),
+            backlash_rad=NOMINAL_BACKLASH_RAD,
+            roller_radius_error_m=(0.0, 0.0),
+            roller_motion_scale=(1.0, 1.0),
+            grip_zero_error_m=(0.0, 0.0),
+        )
+
+    def build_record(self) -> dict[str, list[float] | float]:
+        """The build's errors in the units people read them in, per finger (A, B)."""
+        return {
+            "pivot_zero_error_deg": [round(math.degrees(e), 3) for e in self.pivot_zero_error_rad],
+            "roller_radius_error_mm": [round(e * 1e3, 4) for e in self.roller_radius_error_m],
+            "roller_motion_scale": [round(s, 5) for s in self.roller_motion_scale],
+            "grip_zero_error_mm": [round(e * 1e3, 4) for e in self.grip_zero_error_m],
+            "backlash_deg": round(math.degrees(self.backlash_rad), 3),
+        }
+
+
+def _check_pair(name: str, values: tuple[float, float], limit: float) -> None:
+    if len(values) != 2 or any(not abs(v) < limit for v in values):
+        raise ValueError(f"hand {name} must be two values (A, B) within +-{limit:g}, got {values}")
 
 
 @dataclass(frozen=True)
@@ -417,7 +473,7 @@ class CheckerboardViews:
 @dataclass(frozen=True)
 class Poke:
     """A push on an object, as a finger would give it: `force_n` (world frame) at the body's
-    centre of mass from `start_s` for `duration_s`, for disturbance tests."""
+    centre of mass from `start_s` for `duration_s`: the pen and planar scenes' disturbances."""
 
     body: str
     start_s: float
@@ -464,6 +520,29 @@ class SimSceneConfig:
             self.contact.integrator != "discrete"
         ):
             raise ValueError("a flex cable needs contact.integrator='discrete' (MuJoCo 4)")
+
+    def ideal_hand(self) -> SimSceneConfig:
+        """This scene on the nominal hand: none of the build's drawn errors (exact kinematics)."""
+        return replace(self, hand=self.hand.nominal())
+
+    def undisturbed(self) -> SimSceneConfig:
+        """This scene without its pokes."""
+        return replace(self, pokes=())
+
+    def build_record(self) -> dict[str, Any]:
+        """The hand's build errors and the pokes, as plain data (trial results, the header)."""
+        return {
+            **self.hand.build_record(),
+            "pokes": [
+                {
+                    "body": poke.body,
+                    "start_s": round(poke.start_s, 3),
+                    "duration_s": round(poke.duration_s, 3),
+                    "force_n": [round(f, 3) for f in poke.force_n],
+                }
+                for poke in self.pokes
+            ],
+        }
 
     def object_of(self, kind: type) -> SceneObject | None:
         """The scene's object of `kind` (e.g. PenConfig), or None."""

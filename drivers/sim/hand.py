@@ -2,7 +2,9 @@
 
 What the hand reports is what its encoders measure: the base servo's position and
 current (as force), the pivot angle, and the roller motor's angle through the gearbox,
-which differs from the true roller angle by the backlash (see truth.py for the truth).
+which differs from the true roller angle by the backlash (see truth.py for the truth). On
+an imperfect hand (config.py, a build's errors) each reading is off as its sensor would be:
+the base joint and the pivot by their zero errors, the roller by its motion scale.
 """
 
 from __future__ import annotations
@@ -40,13 +42,14 @@ class SimHand(Hand):
 
     def finger_state(self, name: str) -> FingerState:
         """One finger as its encoders and the base servo's current measure it."""
-        ids, data = self._scene.fingers[name], self._data
+        ids, data, drives = self._scene.fingers[name], self._data, self._drives
+        scale = drives.roller_motion_scale(name)
         return FingerState(
-            grip_position_m=float(data.qpos[ids.grip_qpos]),
+            grip_position_m=float(data.qpos[ids.grip_qpos]) - drives.grip_zero_error_m(name),
             grip_force_n=-float(data.actuator_force[ids.grip_actuator]),  # closing is -x
-            pivot_rad=float(data.qpos[ids.pivot_qpos]) - self._drives.pivot_zero_error_rad(name),
-            roller_angle_rad=float(data.qpos[ids.motor_qpos]),
-            roller_velocity_rad_s=float(data.qvel[ids.motor_dof]),
+            pivot_rad=float(data.qpos[ids.pivot_qpos]) - drives.pivot_zero_error_rad(name),
+            roller_angle_rad=float(data.qpos[ids.motor_qpos]) / scale,
+            roller_velocity_rad_s=float(data.qvel[ids.motor_dof]) / scale,
         )
 
     def write_command(self, command: HandCommand) -> None:

@@ -22,17 +22,31 @@ from trrg_bt.hal.tick_loop import TICK_S, tick
 from trrg_bt.hand_model.limits import FINGERS
 
 
-def scene_config(scene: str, seed: int = 0, **overrides: Any) -> SimSceneConfig:
-    """The sim config of `scene` built from `seed`, with fields replaced by `overrides`."""
+def scene_config(
+    scene: str, seed: int = 0, ideal_hand: bool = False, undisturbed: bool = False, **overrides: Any
+) -> SimSceneConfig:
+    """The sim config of `scene` built from `seed`, with fields replaced by `overrides`;
+    `ideal_hand` for the nominal hand (exact kinematics), `undisturbed` without the pokes."""
     if scene not in SCENE_DOCS:
         raise ValueError(f"no sim scene '{scene}'; the scenes are {', '.join(SCENE_DOCS)}")
     config = getattr(scenes, f"build_{scene}")(np.random.default_rng(seed))
+    if ideal_hand:
+        config = config.ideal_hand()
+    if undisturbed:
+        config = config.undisturbed()
     return dataclasses.replace(config, **overrides) if overrides else config
 
 
-def make_sim(scene: str = "empty", seed: int = 0, **overrides: Any) -> SimBackend:
-    """A started sim backend for `scene` and `seed` (config fields replaced by `overrides`)."""
-    config = scene_config(scene, seed, **overrides)
+def make_sim(
+    scene: str = "empty",
+    seed: int = 0,
+    ideal_hand: bool = False,
+    undisturbed: bool = False,
+    **overrides: Any,
+) -> SimBackend:
+    """A started sim backend for `scene` and `seed` (config fields replaced by `overrides`;
+    `ideal_hand` and `undisturbed` as in `scene_config`)."""
+    config = scene_config(scene, seed, ideal_hand, undisturbed, **overrides)
     backend = SimBackend(BackendOptions(seed=seed, scene=scene, scene_config=config))
     backend.start()
     return backend

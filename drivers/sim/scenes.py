@@ -27,6 +27,7 @@ from trrg_bt.drivers.sim.config import (
     HandParams,
     IrregularConfig,
     PenConfig,
+    Poke,
     PrismConfig,
     SimSceneConfig,
     SphereConfig,
@@ -34,6 +35,7 @@ from trrg_bt.drivers.sim.config import (
 )
 from trrg_bt.drivers.sim.physics.objects import irregular_outline
 from trrg_bt.hal.arm import Pose
+from trrg_bt.hand_model.roller_geometry import RollerGeometry
 from trrg_bt.hand_model.rotations import rotation_matrix, rotation_vector
 
 # every scene
@@ -42,6 +44,27 @@ TCP_JITTER_M = 0.002  # start position, per axis
 ROLLER_FRICTION_RANGE = (1.0, 1.4)  # gel
 TABLE_FRICTION_RANGE = (0.5, 0.7)
 CAMERA_LATENCY_RANGE_S = (0.015, 0.025)
+
+# the hand's build, drawn per seed in every task scene from its own stream (the seed's
+# first child generator), so that the objects a seed draws are the nominal hand's; per
+# finger unless noted, uniform; docs/simulator.md, "The imperfect hand", defends them
+PIVOT_ZERO_ERROR_RANGE_RAD = (-math.radians(2.0), math.radians(2.0))  # five-bar homing
+ROLLER_RADIUS_ERROR_RANGE_M = (-0.00015, 0.00015)  # cast gel thickness
+ROLLER_MOTION_SCALE_RANGE = (0.985, 1.015)  # true roller turn per encoder-read turn
+# base joints: each one's zero is set by closing the fingers until the rollers touch (the
+# hardware file's `closed_rad`), which finds the gap between the gels but not where the
+# mid-plane is: both zeros shift by the same offset in opposite senses, plus what the
+# touch does not repeat; the gels' thickness errors are in the zeros, as they are touched
+GRIP_MIDPLANE_ERROR_RANGE_M = (-0.0003, 0.0003)  # per hand
+GRIP_TOUCH_REPEAT_RANGE_M = (-0.00005, 0.00005)  # per finger
+BACKLASH_RANGE_RAD = (math.radians(0.3), math.radians(1.5))  # one gearbox model: per hand
+
+# pokes on the held object in the pen and planar scenes: a finger's push, drawn per seed
+# from the seed's second child generator, in the window where the trees hold and turn it
+POKES_PER_RUN = 2
+POKE_START_RANGE_S = (3.0, 9.0)
+POKE_DURATION_RANGE_S = (0.05, 0.15)
+POKE_FORCE_RANGE_N = (0.2, 0.6)  # magnitude; direction uniform over the sphere
 
 # pen
 PEN_RADIUS_RANGE_M = (0.004, 0.006)
@@ -143,21 +166,28 @@ CUP_START_GAP_M = 0.01
 CALIB_SLOW_ROLL_RAD_S = 0.2  # suggested roller speed while recording reference frames
 CALIB_BALL_RADIUS_M = 0.004  # fixed: the known indenter
 CALIB_BALL_POLE_RANGE_M = (0.002, 0.004)  # ball's +x pole beyond the mid-plane, towards A
-CALIB_BALL_ALONG_RANGE_M = (-0.016, 0.016)  # along roller A's axis, from its mid-length
-CALIB_BALL_HEIGHT_RANGE_M = (-0.006, 0.006)  # above the roller centre
+# Where the ball presses, along roller A's axis from its mid-length and above the roller
+# centre. Round the roller as far as the ball's stand lets: above +6 mm the roller meets
+# the stand under the ball first; below, to -10 mm (the contact 8.6 mm round the roller).
+# The photometric model reads slopes from each pixel's place too, so a part of the gel it
+# never saw pressed reads worse. Along, +-16 mm: farther, the barrel's slope moves the
+# contact off the ball's own place along the roller. The ball's pole is moved out by where
+# the roller reaches less (`_roller_shortfall_m`).
+CALIB_BALL_ALONG_RANGE_M = (-0.016, 0.016)
+CALIB_BALL_HEIGHT_RANGE_M = (-0.010, 0.006)
 CALIB_BALL_FRICTION_RANGE = (0.4, 0.8)
 CALIB_BALL_START_GAP_M = 0.01  # roller A's surface from the ball's pole at the start
 
 
 def build_empty(rng: np.random.Generator) -> SimSceneConfig:
     """Nothing to touch but the table; the TCP 0.4 m above it."""
-    base = _common(rng)
+    base = _task_common(rng)
     return replace(base, scene="empty", tcp_pose=_jittered(rng, TCP_HOME_M))
 
 
 def build_pen(rng: np.random.Generator) -> SimSceneConfig:
     """A pen on two posts between the open fingers, its axis along the rollers' axes."""
-    base = _common(rng)
+    base = _task_common(rng)
     tcp_pose = _jittered(rng, TCP_HOME_M)
     radius_m = _uniform(rng, PEN_RADIUS_RANGE_M)
     length_m = _uniform(rng, PEN_LENGTH_RANGE_M)
@@ -177,7 +207,12 @@ def build_pen(rng: np.random.Generator) -> SimSceneConfig:
     )
     grip_m = radius_m + PEN_START_GAP_M
     return replace(
-        base, scene="pen", tcp_pose=tcp_pose, grip_start_m=(grip_m, grip_m), objects=(pen,)
+        base,
+        scene="pen",
+        tcp_pose=tcp_pose,
+        grip_start_m=(grip_m, grip_m),
+        objects=(pen,),
+        pokes=_pokes(rng, "pen"),
     )
 
 
@@ -190,7 +225,7 @@ def build_card_deck(rng: np.random.Generator) -> SimSceneConfig:
     puts the cards' edge between the rollers, `DECK_PINCH_INSET_M` deep. Both sensing
     patches then face the cards.
     """
-    base = _common(rng)
+    base = _task_common(rng)
     n_cards = int(rng.integers(DECK_CARDS_RANGE[0], DECK_CARDS_RANGE[1] + 1))
     frictions = tuple(float(v) for v in rng.uniform(*CARD_FRICTION_RANGE, n_cards))
     mass_kg = _uniform(rng, CARD_MASS_RANGE_KG)
@@ -229,7 +264,7 @@ def build_card_deck(rng: np.random.Generator) -> SimSceneConfig:
 
 def build_sphere(rng: np.random.Generator) -> SimSceneConfig:
     """A ball on a post between the open fingers, for screw motions with crossed rollers."""
-    base = _common(rng)
+    base = _task_common(rng)
     tcp_pose = _jittered(rng, TCP_HOME_M)
     radius_m = _uniform(rng, SPHERE_RADIUS_RANGE_M)
     sphere = SphereConfig(
@@ -246,7 +281,7 @@ def build_sphere(rng: np.random.Generator) -> SimSceneConfig:
 
 def build_prism(rng: np.random.Generator) -> SimSceneConfig:
     """A rectangular prism standing on the table, the rollers around its mid-height."""
-    base = _common(rng)
+    base = _task_common(rng)
     half = (
         _uniform(rng, PRISM_HALF_X_RANGE_M),
         _uniform(rng, PRISM_HALF_Y_RANGE_M),
@@ -273,7 +308,7 @@ def build_prism(rng: np.random.Generator) -> SimSceneConfig:
 
 def build_planar_ellipse(rng: np.random.Generator) -> SimSceneConfig:
     """An elliptic disc on two posts between the open fingers, to spin about tool y."""
-    base = _common(rng)
+    base = _task_common(rng)
     tcp_pose = _jittered(rng, TCP_HOME_M)
     a_m, b_m = _uniform(rng, ELLIPSE_A_RANGE_M), _uniform(rng, ELLIPSE_B_RANGE_M)
     ellipse = EllipseConfig(
@@ -290,13 +325,14 @@ def build_planar_ellipse(rng: np.random.Generator) -> SimSceneConfig:
         tcp_pose=tcp_pose,
         grip_start_m=(grip_m, grip_m),
         objects=(ellipse,),
+        pokes=_pokes(rng, "ellipse"),
     )
 
 
 def build_cable(rng: np.random.Generator) -> SimSceneConfig:
     """A cable from an anchor at world -y, strung horizontally across the grasp through
     the rollers, which start pinching it with their axes vertical."""
-    base = _common(rng)
+    base = _task_common(rng)
     home = _jittered(rng, TCP_HOME_M)
     x, y, z = _roller_centre_m(home, base.hand)
     tilted = rotation_matrix(TOOL_DOWN_RAD) @ rotation_matrix((math.pi / 2 - CABLE_PIVOT_RAD, 0, 0))
@@ -352,7 +388,7 @@ def build_planar_irregular_b(rng: np.random.Generator) -> SimSceneConfig:
 def _planar_irregular(
     rng: np.random.Generator, scene: str, n_radii: int, radii_range_m: tuple[float, float]
 ) -> SimSceneConfig:
-    base = _common(rng)
+    base = _task_common(rng)
     tcp_pose = _jittered(rng, TCP_HOME_M)
     radii_m = tuple(float(r) for r in rng.uniform(*radii_range_m, n_radii))
     shape = IrregularConfig(
@@ -367,13 +403,18 @@ def _planar_irregular(
     outline = irregular_outline(shape.radii_m, shape.phase_rad, shape.n_vertices)
     grip_m = float(np.abs(outline[:, 0]).max()) + IRREGULAR_START_GAP_M
     return replace(
-        base, scene=scene, tcp_pose=tcp_pose, grip_start_m=(grip_m, grip_m), objects=(shape,)
+        base,
+        scene=scene,
+        tcp_pose=tcp_pose,
+        grip_start_m=(grip_m, grip_m),
+        objects=(shape,),
+        pokes=_pokes(rng, shape.name),
     )
 
 
 def build_credit_card(rng: np.random.Generator) -> SimSceneConfig:
     """A credit card upright in a slotted holder between the open rollers, digits towards A."""
-    base = _common(rng)
+    base = _task_common(rng)
     tcp_pose = _jittered(rng, TCP_HOME_M)
     x, y, z = _roller_centre_m(tcp_pose, base.hand)
     digits = tuple(int(d) for d in rng.integers(0, 10, CREDIT_CARD_N_DIGITS))
@@ -400,7 +441,7 @@ def build_credit_card(rng: np.random.Generator) -> SimSceneConfig:
 
 def build_cup_turntable(rng: np.random.Generator) -> SimSceneConfig:
     """A cup with a logo on a damped turntable, the rollers either side at its mid-height."""
-    base = _common(rng)
+    base = _task_common(rng)
     radius_m = _uniform(rng, CUP_RADIUS_RANGE_M)
     height_m = _uniform(rng, CUP_HEIGHT_RANGE_M)
     jitter = rng.uniform(-CUP_POSITION_JITTER_M, CUP_POSITION_JITTER_M, 2)
@@ -449,6 +490,7 @@ def build_calib_ball_press(rng: np.random.Generator) -> SimSceneConfig:
     pole_m = _uniform(rng, CALIB_BALL_POLE_RANGE_M)
     along_m = _uniform(rng, CALIB_BALL_ALONG_RANGE_M)
     height_m = _uniform(rng, CALIB_BALL_HEIGHT_RANGE_M)
+    pole_m += _roller_shortfall_m(along_m, height_m)
     ball = CalibBallConfig(
         radius_m=CALIB_BALL_RADIUS_M,
         center_m=(x + pole_m - CALIB_BALL_RADIUS_M, y + along_m, z + height_m),
@@ -466,6 +508,17 @@ def build_calib_ball_press(rng: np.random.Generator) -> SimSceneConfig:
     )
 
 
+def _roller_shortfall_m(along_m: float, height_m: float) -> float:
+    """How much less far towards the ball roller A's surface reaches at (`along_m`,
+    `height_m`) than at its middle's top: the barrel narrows to its ends and curves away
+    above and below its centre. The calibration ball's pole is moved out by it, so that a
+    closing finger presses the ball wherever it is placed (without, a ball far along and
+    high was missed: the finger closed fully and the load cell read 0 N)."""
+    roller = RollerGeometry()
+    radius_m = float(roller.radius_at(math.asin(along_m / roller.r0_m)))
+    return roller.mid_radius_m - math.sqrt(radius_m**2 - height_m**2)
+
+
 def _common(rng: np.random.Generator) -> SimSceneConfig:
     """What every scene draws first: roller and table friction, camera latency."""
     hand = HandParams(roller_friction=_uniform(rng, ROLLER_FRICTION_RANGE))
@@ -475,6 +528,55 @@ def _common(rng: np.random.Generator) -> SimSceneConfig:
         phase_s=_uniform(rng, (0.0, 1.0 / CameraTiming().frame_rate_hz)),
     )
     return SimSceneConfig(hand=hand, contact=ContactParams(), table=table, cameras=cameras)
+
+
+def _task_common(rng: np.random.Generator) -> SimSceneConfig:
+    """`_common`'s draws on a hand with its build's errors, drawn from the seed's own
+    stream for the hand (the calibration scenes keep the nominal hand: a sensor is
+    calibrated on its rig, whatever hand it goes into later)."""
+    (hand_rng,) = rng.spawn(1)  # spawning leaves `rng`'s draws as they were
+    base = _common(rng)
+    return replace(base, hand=drawn_build(hand_rng, base.hand))
+
+
+def drawn_build(rng: np.random.Generator, hand: HandParams) -> HandParams:
+    """`hand` with a build's errors drawn within the ranges above."""
+    pivot_rad = _pair(rng, PIVOT_ZERO_ERROR_RANGE_RAD)
+    radius_m = _pair(rng, ROLLER_RADIUS_ERROR_RANGE_M)
+    motion_scale = _pair(rng, ROLLER_MOTION_SCALE_RANGE)
+    midplane_m = _uniform(rng, GRIP_MIDPLANE_ERROR_RANGE_M)
+    repeat_m = _pair(rng, GRIP_TOUCH_REPEAT_RANGE_M)
+    # the base joint reads the gel's true surface, but about a mid-plane off by midplane_m
+    grip_zero_m = tuple(
+        gel_m + sense * midplane_m + touch_m
+        for gel_m, sense, touch_m in zip(radius_m, (1.0, -1.0), repeat_m, strict=True)
+    )
+    return replace(
+        hand,
+        pivot_zero_error_rad=pivot_rad,
+        roller_radius_error_m=radius_m,
+        roller_motion_scale=motion_scale,
+        grip_zero_error_m=grip_zero_m,
+        backlash_rad=_uniform(rng, BACKLASH_RANGE_RAD),
+    )
+
+
+def _pokes(rng: np.random.Generator, body: str) -> tuple[Poke, ...]:
+    """`POKES_PER_RUN` pushes on `body` from the seed's next child stream, by start time."""
+    (poke_rng,) = rng.spawn(1)
+    pokes = []
+    for _ in range(POKES_PER_RUN):
+        start_s = _uniform(poke_rng, POKE_START_RANGE_S)
+        duration_s = _uniform(poke_rng, POKE_DURATION_RANGE_S)
+        direction = poke_rng.normal(size=3)
+        direction /= np.linalg.norm(direction)
+        force_n = _uniform(poke_rng, POKE_FORCE_RANGE_N) * direction
+        pokes.append(Poke(body, start_s, duration_s, tuple(float(f) for f in force_n)))
+    return tuple(sorted(pokes, key=lambda poke: poke.start_s))
+
+
+def _pair(rng: np.random.Generator, bounds: tuple[float, float]) -> tuple[float, float]:
+    return (_uniform(rng, bounds), _uniform(rng, bounds))
 
 
 def _uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:

@@ -40,6 +40,10 @@ class LaunchOptions:
     sets: Mapping[str, Any] = field(default_factory=dict)
     hardware_file: Path | None = None
     tick_budget_s: float | None = None  # RunConfig.tick_budget_s
+    # A simulated run is on the nominal hand, without pushes, unless asked: the trees are
+    # tuned there; the imperfect hand each seed draws (docs/simulator.md) is asked for.
+    ideal_hand: bool = True  # a simulated hand without its build's drawn errors
+    undisturbed: bool = True  # a simulated scene without its pushes on the object
 
 
 def catalogue(plugins: Plugins, extra_nodes: Iterable[type] = ()) -> Catalogue:
@@ -71,13 +75,17 @@ def make_backend(
     seed: int,
     rate_hz: float,
     hardware_file: Path | None = None,
+    ideal_hand: bool = True,
+    undisturbed: bool = True,
     **overrides: Any,
 ) -> Backend:
     """The backend `name` (or the default) set up with `scene` built from `seed`.
 
     `overrides` replace fields of the scene's config (tests use this to script signals
     or inject faults). A backend of the real world takes no scene (a tree's `scene:` is
-    for simulated runs) and reads its devices from `hardware_file`.
+    for simulated runs) and reads its devices from `hardware_file`. `ideal_hand` builds
+    the scene on the nominal hand and `undisturbed` leaves its pokes out (`scene_variant`);
+    both are the default, and give way to the imperfect hand and its pokes when False.
     """
     name = name or default_backend(plugins)
     if name not in plugins.backends:
@@ -96,10 +104,15 @@ def make_backend(
             config = plugins.scenes[scene].build(name, seed)
         except KeyError as error:
             raise UsageError(str(error.args[0])) from None
+        config = scene_variant(config, ideal_hand, undisturbed)
         if overrides:
             config = dataclasses.replace(config, **overrides)
     elif overrides:
         raise ValueError("config overrides need a scene to override")
+    elif not ideal_hand:
+        raise UsageError(
+            f"--imperfect-hand is for a simulated hand; backend '{name}' is a real one"
+        )
     return backend_cls(
         BackendOptions(
             seed=seed,
@@ -109,6 +122,27 @@ def make_backend(
             hardware_file=hardware_file,
         )
     )
+
+
+def scene_variant(config: Any, ideal_hand: bool, undisturbed: bool) -> Any:
+    """A scene's config on the nominal hand and without its pokes, as asked.
+
+    A simulated backend whose scenes draw a hand's build errors and pushes per seed (the
+    simulator's) gives its configs `ideal_hand()` and `undisturbed()`; a backend whose
+    configs have neither (the mock) has an exact hand and no pokes already.
+    """
+    if ideal_hand and hasattr(config, "ideal_hand"):
+        config = config.ideal_hand()
+    if undisturbed and hasattr(config, "undisturbed"):
+        config = config.undisturbed()
+    return config
+
+
+def hand_build(backend: Backend) -> dict[str, Any] | None:
+    """The run's simulated hand as built (its drawn errors) and the scene's pokes, for the
+    run's header and trial results; None for a backend that draws neither."""
+    record = getattr(backend.options.scene_config, "build_record", None)
+    return record() if callable(record) else None
 
 
 def reads_tactile(tree: BuiltTree) -> bool:
@@ -218,6 +252,8 @@ def launch(
         options.seed,
         options.rate_hz,
         options.hardware_file,
+        ideal_hand=options.ideal_hand,
+        undisturbed=options.undisturbed,
     )
     warning = unbounded_run_warning(tree, backend, options)
     if warning is not None and warn is not None:

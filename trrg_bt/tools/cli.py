@@ -171,6 +171,17 @@ def add_launch_flags(parser: argparse.ArgumentParser, timeout_s: float | None = 
         metavar="KEY=VALUE",
         help="set a blackboard value (repeatable)",
     )
+    parser.add_argument(
+        "--imperfect-hand",
+        action="store_true",
+        help="simulated: the hand with the build errors each seed draws, and the pushes on"
+        " the object the pen and planar scenes draw (default: the nominal hand, no pushes)",
+    )
+    parser.add_argument(
+        "--no-pokes",
+        action="store_true",
+        help="with --imperfect-hand: leave out the pushes on the object",
+    )
 
 
 def launch_options(args: argparse.Namespace, seed: int) -> LaunchOptions:
@@ -190,6 +201,8 @@ def launch_options(args: argparse.Namespace, seed: int) -> LaunchOptions:
         timeout_s=args.timeout_s,
         sets=parse_set(args.set),
         hardware_file=None if args.hardware is None else _existing_file(args.hardware),
+        ideal_hand=not args.imperfect_hand,
+        undisturbed=not args.imperfect_hand or args.no_pokes,
     )
 
 
@@ -261,8 +274,14 @@ class _RunHeader:
 
     def on_start(self, run) -> None:
         self.run = run
+        from trrg_bt.runtime.launch import hand_build
+        from trrg_bt.tools.trials.results import format_hand_build
+
         scene = run.backend.options.scene or "no scene"
         print(f"{self.text}: backend '{run.backend.name}', scene '{scene}'", flush=True)
+        build = hand_build(run.backend)
+        if build is not None:
+            print(format_hand_build(build), flush=True)
 
     def on_tick(self, run) -> None:
         pass

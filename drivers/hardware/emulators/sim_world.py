@@ -130,9 +130,16 @@ class SimWorld:
         if camera_rate_hz is not None and not 0 < camera_rate_hz <= 120:
             raise ValueError(f"camera_rate_hz must be in (0, 120] Hz, got {camera_rate_hz}")
         self.plugins = load_plugins()
-        # The UR emulator's protective stop replaces the sim's own (see `_check_push`).
+        # The UR emulator's protective stop replaces the sim's own (see `_check_push`). The
+        # nominal hand: what the drivers command and read is checked against the world.
         backend = make_backend(
-            self.plugins, "sim", scene, seed, 1.0 / step_s, protective_stop_force_n=math.inf
+            self.plugins,
+            "sim",
+            scene,
+            seed,
+            1.0 / step_s,
+            ideal_hand=True,
+            protective_stop_force_n=math.inf,
         )
         scene_config = self.plugins.scenes[scene].build("sim", seed)
         self.protective_stop_force_n = scene_config.protective_stop_force_n

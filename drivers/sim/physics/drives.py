@@ -55,9 +55,12 @@ class HandDrives:
         self._hand = hand
         self._ids = ids
         start_limit_n = FingerCommand().grip_force_limit_n
+        read_grip_m = [
+            grip - error for grip, error in zip(grip_start_m, hand.grip_zero_error_m, strict=True)
+        ]  # setpoints are in the base joint's read frame, as the servo's are
         self.fingers = {
             name: _FingerDrive(grip, start_limit_n, grip, pivot, 0.0)
-            for name, grip, pivot in zip(FINGERS, grip_start_m, pivot_start_rad, strict=True)
+            for name, grip, pivot in zip(FINGERS, read_grip_m, pivot_start_rad, strict=True)
         }
         self.command = HandCommand(
             {
@@ -88,8 +91,13 @@ class HandDrives:
         """Write one step's actuator inputs (ctrl, grip force range) into the model/data."""
         hand = self._hand
         steady = True
-        for name, drive, zero_error_rad in zip(
-            FINGERS, self.fingers.values(), hand.pivot_zero_error_rad, strict=True
+        for name, drive, zero_error_rad, grip_error_m, motion_scale in zip(
+            FINGERS,
+            self.fingers.values(),
+            hand.pivot_zero_error_rad,
+            hand.grip_zero_error_m,
+            hand.roller_motion_scale,
+            strict=True,
         ):
             ids, cmd = self._ids[name], self.command.fingers[name]
             # base joint: profile-limited setpoint, velocity feed-forward, current limit
@@ -98,7 +106,7 @@ class HandDrives:
             target_m = _grip_target(cmd)
             if target_m != drive.grip_target_m:  # a new goal: the profile starts from here
                 drive.grip_target_m = target_m
-                drive.grip_setpoint_m = float(data.qpos[ids.grip_qpos])
+                drive.grip_setpoint_m = float(data.qpos[ids.grip_qpos]) - grip_error_m
                 drive.grip_velocity_m_s = float(data.qvel[ids.grip_dof])
             velocity_before = drive.grip_velocity_m_s
             drive.grip_setpoint_m, drive.grip_velocity_m_s = _trapezoid(
@@ -111,7 +119,7 @@ class HandDrives:
             )
             # the damping acts on this step's start velocity: feed that one forward
             feed_forward_m = hand.grip_kv_n_s_m / hand.grip_kp_n_m * velocity_before
-            data.ctrl[ids.grip_actuator] = drive.grip_setpoint_m + feed_forward_m
+            data.ctrl[ids.grip_actuator] = drive.grip_setpoint_m + grip_error_m + feed_forward_m
             wanted_n = _force_limit(cmd)
             if wanted_n < drive.force_limit_n:
                 drive.force_limit_n = wanted_n
@@ -141,7 +149,7 @@ class HandDrives:
                 speed = min(max(error / dt_s, -max_speed), max_speed)
             drive.roller_speed_rad_s = speed
             drive.roller_setpoint_rad += speed * dt_s
-            data.ctrl[ids.roller_actuator] = speed * hand.roller_gear_ratio
+            data.ctrl[ids.roller_actuator] = speed * motion_scale * hand.roller_gear_ratio
             steady = steady and (
                 grip_before == drive.grip_setpoint_m
                 and drive.grip_velocity_m_s == 0.0
@@ -155,6 +163,14 @@ class HandDrives:
     def pivot_zero_error_rad(self, finger: str) -> float:
         """How far `finger`'s pivot truly sits from where its encoder says."""
         return self._hand.pivot_zero_error_rad[FINGERS.index(finger)]
+
+    def grip_zero_error_m(self, finger: str) -> float:
+        """How far `finger`'s roller surface truly is from where its base joint reads."""
+        return self._hand.grip_zero_error_m[FINGERS.index(finger)]
+
+    def roller_motion_scale(self, finger: str) -> float:
+        """How far `finger`'s roller truly turns per radian its motor encoder reports."""
+        return self._hand.roller_motion_scale[FINGERS.index(finger)]
 
     def force_limit_n(self, finger: str) -> float:
         """The current limit the base actuator has now (after the ramp)."""

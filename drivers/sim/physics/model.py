@@ -40,6 +40,7 @@ from trrg_bt.hand_model.limits import (
     MAX_GRIP_POSITION_M,
     PIVOT_LIMIT_RAD,
 )
+from trrg_bt.hand_model.roller_geometry import RollerGeometry
 
 # B is the same hardware as A turned 180 deg about tool z; its roller is wired reversed
 # so that both fingers follow the HAL sign convention (see HandParams).
@@ -92,7 +93,7 @@ class CompiledScene:
 def scene_mjcf(config: SimSceneConfig) -> str:
     """The whole scene as MJCF text."""
     hand, contact = config.hand, config.contact
-    assets, bodies, names = [_roller_mesh_asset(hand)], [], []
+    assets, bodies, names = _roller_mesh_assets(hand), [], []
     table_z_m = config.table.top_z_m if config.table is not None else 0.0
     for obj in config.objects:
         part = object_mjcf(obj, table_z_m)
@@ -171,10 +172,23 @@ def _object_bodies(config: SimSceneConfig) -> list[str]:
     return [b for obj in config.objects for b in object_mjcf(obj, table_z_m).bodies]
 
 
-def _roller_mesh_asset(hand: HandParams) -> str:
-    vertices, faces = hand.roller.mesh(hand.roller_mesh_n_u, hand.roller_mesh_n_v)
+def _roller_mesh_assets(hand: HandParams) -> list[str]:
+    """One barrel mesh both rollers share, or one per roller when their gels differ."""
+    geometries = {name: hand.roller_geometry(name) for name in FINGERS}
+    if len(set(geometries.values())) == 1:
+        return [_roller_mesh_asset("roller", hand.roller, hand)]
+    return [_roller_mesh_asset(f"{name}_roller", geometries[name], hand) for name in FINGERS]
+
+
+def _roller_mesh_name(name: str, hand: HandParams) -> str:
+    shared = len({hand.roller_geometry(finger) for finger in FINGERS}) == 1
+    return "roller" if shared else f"{name}_roller"
+
+
+def _roller_mesh_asset(mesh: str, geometry: RollerGeometry, hand: HandParams) -> str:
+    vertices, faces = geometry.mesh(hand.roller_mesh_n_u, hand.roller_mesh_n_v)
     return (
-        f'<mesh name="roller" vertex="{fmt(*vertices.ravel())}"'
+        f'<mesh name="{mesh}" vertex="{fmt(*vertices.ravel())}"'
         f' face="{" ".join(str(int(i)) for i in faces.ravel())}"/>'
     )
 
@@ -217,7 +231,7 @@ def _finger_mjcf(name: str, hand: HandParams) -> str:
                        range="{fmt(-half_backlash, half_backlash)}"
                        frictionloss="{fmt(hand.backlash_friction_n_m)}"
                        solreflimit="0.004 1" solimplimit="0.99 0.999 0.0001 0.5 2"/>
-                <geom name="{name}_roller" type="mesh" mesh="roller"
+                <geom name="{name}_roller" type="mesh" mesh="{_roller_mesh_name(name, hand)}"
                       mass="{fmt(hand.roller_mass_kg)}" friction="{fmt(hand.roller_friction)}"
                       rgba="0.85 0.85 0.8 0.9"/>
               </body>

@@ -31,15 +31,16 @@ class FingerTruth:
     gel_along_m: float  # roller head pushed along the finger
     pivot_rad: float  # true: the encoder's reading + the pivot's zero error
     motor_angle_rad: float  # gearbox output (what the HAL reports as the roller angle)
-    roller_angle_rad: float  # true: motor angle + backlash deflection
+    roller_angle_rad: float  # true: gearbox angle + backlash deflection
     roller_velocity_rad_s: float  # true
     contact_normal_force_n: float  # sum over the roller's contacts
     contact_force_n: Vector3  # net contact force on the roller, world frame
+    gearbox_angle_rad: float  # true gearbox output (the reading times the motion scale)
 
     @property
     def backlash_rad(self) -> float:
-        """True roller angle minus the motor-side angle (within +-backlash/2)."""
-        return self.roller_angle_rad - self.motor_angle_rad
+        """True roller angle minus the true gearbox angle (within +-backlash/2)."""
+        return self.roller_angle_rad - self.gearbox_angle_rad
 
 
 @dataclass(frozen=True)
