@@ -15,7 +15,7 @@ when it starts (`centring_loop`).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar, Protocol
 
@@ -65,6 +65,20 @@ class ContactKinematics(Protocol):
         contacts: Mapping[str, FingerContact],
     ) -> ObjectTwist:
         """The object's twist that the rollers' measured motion gives (forward kinematics)."""
+        ...
+
+    def object_rotation(
+        self,
+        finger: str,
+        pivot_rad: float,
+        contact_uv_rad: Sequence[float],
+        contact_uv_rate_rad_s: Sequence[float],
+        roller_velocity_rad_s: float,
+        object_curvature_1_m: float | np.ndarray,
+    ) -> np.ndarray:
+        """The object's rotation in frame O (rad/s) from one finger's felt contact moving
+        on its patch (the paper's inference, after Montana): what `rotation_from: touch`
+        closes its rate loop on."""
         ...
 
 

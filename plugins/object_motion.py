@@ -13,13 +13,16 @@ velocity) moves it back towards the middle of both sensing patches, the gel's
 indentation makes the half-width better known, and losing the contact on both rollers
 (a drop) fails it.
 `screw_object` follows waypoints along the rollers' axes with a chosen pitch, tracking
-the object by forward kinematics from the rollers' measured motion.
+the object by forward kinematics from the rollers' measured motion; `screw_along_path`
+does the same through points in the plane of the rollers' axes and the fingers.
+`hold_contact_centred` may also take the object's rotation from the felt contacts' motion
+(`rotation_from: touch`, the paper's inference after Montana) and hold its rate there.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 from py_trees.common import Status
@@ -34,7 +37,7 @@ from trrg_bt.hand_model.contact_kinematics import (
     surface_direction,
 )
 from trrg_bt.hand_model.limits import FINGERS, PIVOT_LIMIT_RAD
-from trrg_bt.hand_model.trajectory import WaypointPath
+from trrg_bt.hand_model.trajectory import PlanePath, WaypointPath
 from trrg_bt.lazy_import import lazy_module
 from trrg_bt.plugins.base import HAND_STATE, TimedAction, fresh_contact, hand_state, run_ends
 from trrg_bt.plugins.controllers import (
@@ -56,6 +59,12 @@ TACTILE_PORTS = {
     for finger in FINGERS
 }
 CENTRE_CHOICES = ("both", "around", "along")
+ROTATION_FROM_CHOICES = ("rigid", "touch")
+TOUCH_ROTATION_FILTER_S = 0.3  # low-pass on the rotation felt from the contacts' motion
+MAX_FRAME_GAP_S = 0.2  # frames further apart than this give no contact velocity
+RATE_SCALE_RANGE = (0.5, 1.5)  # how far the rate loop may speed up or slow the rollers
+PIVOT_SETTLED_RAD = math.radians(3.0)  # screw_along_path rolls once its pivots are this near
+PIVOT_WAIT_MAX_S = 1.0  # ... or after this long (a pivot that cannot get there)
 MIN_HALF_WIDTH_M = 0.0005  # thinner than this the object is not between the rollers
 MIN_SWING_COSINE = 0.5  # beyond a 60 deg swing the rollers barely turn the object
 
@@ -213,6 +222,20 @@ class HoldContactCentred(SetObjectTwist):
             " its surface slower by cos(a)), so it still turns at the commanded rate",
             False,
         )
+        rotation_from: str = param(
+            "what the object's rotation is taken from: 'rigid', the no-slip map with the"
+            " contacts fixed mid-roller (the rollers' speed for the rate, open loop on it);"
+            " 'touch', the rotation inferred from the felt contacts' motion on the patches"
+            " (the paper's inference after Montana), which a rate loop holds at the command",
+            "rigid",
+            choices=ROTATION_FROM_CHOICES,
+        )
+        rate_gain_1_s: float = param(
+            "rotation_from 'touch': how fast the rollers' speed is trimmed per unit of"
+            " relative rate error (integral gain)",
+            0.5,
+            range=(0.0, 10.0),
+        )
 
     inputs = (HAND_STATE, TACTILE_PORTS["A"], TACTILE_PORTS["B"])
     outputs = (
@@ -227,6 +250,9 @@ class HoldContactCentred(SetObjectTwist):
     swing_rad: float  # ... and from the rollers' axes
     last_contact_s: float
     indentation_m: float
+    felt_rotation: FeltRotation
+    felt_rotation_rad_s: np.ndarray | None  # from the contacts' motion, low-passed
+    rate_scale: float  # the rate loop's factor on the commanded rotation
 
     def start(self) -> None:
         super().start()
@@ -239,6 +265,9 @@ class HoldContactCentred(SetObjectTwist):
         self.axis_angle_rad = 0.0
         self.swing_rad = 0.0
         self.last_contact_s = self.elapsed_s()
+        self.felt_rotation = FeltRotation()
+        self.felt_rotation_rad_s = None
+        self.rate_scale = 1.0
 
     def observe(self, state: HandState) -> Status | None:
         p = self.params
@@ -267,18 +296,44 @@ class HoldContactCentred(SetObjectTwist):
         ]
         self.axis_angle_rad = float(np.mean(angles))
         swings = [
-            _folded(angle - _roller_axis_angle_rad(f, state.fingers[f].pivot_rad))
-            for f, angle in zip(frames, angles, strict=True)
+            _folded(
+                _mirrored_axis_angle_rad(f, frame, state.fingers[f].pivot_rad)
+                - _roller_axis_angle_rad(f, state.fingers[f].pivot_rad)
+            )
+            for f, frame in frames.items()
         ]
         self.swing_rad = float(np.mean(swings))
         self.write("object_axis_rad", self.axis_angle_rad)
+        if p.rotation_from == "touch":
+            self.feel_rotation(state, frames)
+            self.trim_rate()
         return None
+
+    def feel_rotation(self, state: HandState, frames: dict[str, TactileFrame]) -> None:
+        """The object's rotation from the contacts' motion (its curvature: flat along the
+        roller, a circle of the half-width round it, as for a pen or a disc's rim)."""
+        curvature_1_m = np.diag([0.0, 1.0 / self.half_width_m(state)])
+        self.felt_rotation.feel(self.kinematics, state, frames, curvature_1_m)
+        self.felt_rotation_rad_s = self.felt_rotation.rotation_rad_s
+
+    def trim_rate(self) -> None:
+        """Integrate the relative rate error (commanded against felt, along the commanded
+        axis) into the factor on the commanded rotation."""
+        command = np.array(self.params.rotation_rad_s, float)
+        rate_rad_s = float(np.linalg.norm(command))
+        if self.felt_rotation_rad_s is None or rate_rad_s == 0.0:
+            return
+        felt_rad_s = float(self.felt_rotation_rad_s @ command) / rate_rad_s
+        assert self.ctx is not None
+        error = (rate_rad_s - felt_rad_s) / rate_rad_s
+        self.rate_scale += self.params.rate_gain_1_s * error / self.ctx.rate_hz
+        self.rate_scale = min(RATE_SCALE_RANGE[1], max(RATE_SCALE_RANGE[0], self.rate_scale))
 
     def object_twist(self, state: HandState) -> ObjectTwist:
         p = self.params
         linear = np.array(p.translation_m_s, float)
         linear[1:] += self.centring.correction_m_s()
-        angular = np.array(p.rotation_rad_s, float)
+        angular = np.array(p.rotation_rad_s, float) * self.rate_scale
         if p.swing_compensation:
             angular[1] /= max(MIN_SWING_COSINE, math.cos(self.swing_rad))
         return ObjectTwist(tuple(angular), tuple(linear))
@@ -288,11 +343,16 @@ class HoldContactCentred(SetObjectTwist):
         return super().half_width_m(state) + self.indentation_m
 
     def finished_message(self) -> str:
-        """With the felt long axis (a pen's, from the contact's principal axis)."""
-        return (
+        """With the felt long axis (a pen's, from the contact's principal axis) and, from
+        touch, the felt rotation and the rate loop's factor."""
+        message = (
             f"{super().finished_message()}; its long axis at"
             f" {math.degrees(self.axis_angle_rad):+.1f} deg from the rollers' axes at pivot 0"
         )
+        if self.felt_rotation_rad_s is not None:
+            felt = ", ".join(f"{w:+.2f}" for w in self.felt_rotation_rad_s)
+            message += f"; felt rotation ({felt}) rad/s, rollers x{self.rate_scale:.2f}"
+        return message
 
     def describe(self, targets) -> str:
         offset_mm = self.centring.offset_m * 1000
@@ -301,6 +361,58 @@ class HoldContactCentred(SetObjectTwist):
             f" ({offset_mm[0]:+.1f}, {offset_mm[1]:+.1f}) mm (y, z); long axis at"
             f" {math.degrees(self.axis_angle_rad):+.1f} deg"
         )
+
+
+class FeltRotation:
+    """The object's rotation felt from each new frame's contact motion since the last one
+    (`ContactKinematics.object_rotation`, the paper's inference), averaged over the fingers
+    and low-passed over `TOUCH_ROTATION_FILTER_S`; None until two frames of one contact."""
+
+    def __init__(self) -> None:
+        self.rotation_rad_s: np.ndarray | None = None
+        self.previous: dict[str, tuple[int, float, tuple[float, float]]] = {}
+
+    def feel(
+        self,
+        kinematics: ContactKinematics,
+        state: HandState,
+        frames: dict[str, TactileFrame],
+        object_curvature_1_m: float | np.ndarray,
+    ) -> None:
+        for finger in set(self.previous) - set(frames):
+            del self.previous[finger]  # a contact lost starts afresh
+        estimates, gaps_s = [], []
+        for finger, frame in frames.items():
+            previous = self.previous.get(finger)
+            uv = frame.contact_centroid_uv
+            self.previous[finger] = (frame.sequence, frame.capture_time_s, uv)
+            if previous is None or previous[0] == frame.sequence:
+                continue
+            gap_s = frame.capture_time_s - previous[1]
+            if not 0.0 < gap_s <= MAX_FRAME_GAP_S:
+                continue
+            rate = (np.asarray(uv) - np.asarray(previous[2])) / gap_s
+            finger_state = state.fingers[finger]
+            estimates.append(
+                kinematics.object_rotation(
+                    finger,
+                    finger_state.pivot_rad,
+                    uv,
+                    rate,
+                    finger_state.roller_velocity_rad_s,
+                    object_curvature_1_m,
+                )
+            )
+            gaps_s.append(gap_s)
+        if not estimates:
+            return
+        felt = np.mean(estimates, axis=0)
+        if self.rotation_rad_s is None:
+            self.rotation_rad_s = felt
+            return
+        gap_s = float(np.mean(gaps_s))
+        share = gap_s / (TOUCH_ROTATION_FILTER_S + gap_s)
+        self.rotation_rad_s = self.rotation_rad_s + share * (felt - self.rotation_rad_s)
 
 
 def felt_frames(node: TimedAction) -> dict[str, TactileFrame]:
@@ -336,9 +448,22 @@ def patch_vector_o(finger: str, pivot_rad: float, along: float, around: float) -
 
 def felt_axis_angle_rad(finger: str, frame: TactileFrame, pivot_rad: float) -> float:
     """The contact's principal axis as an angle about frame O's x from its y (rad, within
-    +-90 deg): for a pen, the angle of its long axis in the plane between the rollers."""
-    d_col, d_row = frame.contact_axes[0]
-    along, around = float(d_col), -float(d_row)  # image rows run against `around`
+    +-90 deg): for a pen, the angle of its long axis in the plane between the rollers.
+
+    `TactileFrame.contact_axes` rows are already the patch's (x, y) components (along,
+    around): the perception pipeline turns the image's rows round.
+    """
+    along, around = (float(c) for c in frame.contact_axes[0])
+    line = patch_vector_o(finger, pivot_rad, along, around)
+    return _folded(math.atan2(line[2], line[1]))
+
+
+def _mirrored_axis_angle_rad(finger: str, frame: TactileFrame, pivot_rad: float) -> float:
+    """`felt_axis_angle_rad` mirrored across the roller's axis. The swing compensation
+    uses only the cosine of the felt axis's angle from the roller's axis, which the
+    mirroring leaves alone; it is computed this way so that the recorded runs
+    (tests/test_trajectory_digest.py) stay bit for bit as they were."""
+    along, around = float(frame.contact_axes[0][0]), -float(frame.contact_axes[0][1])
     line = patch_vector_o(finger, pivot_rad, along, around)
     return _folded(math.atan2(line[2], line[1]))
 
@@ -499,3 +624,209 @@ def screw_twist(speed_m_s: float, pitch_m_per_rad: float) -> ObjectTwist:
     if math.isinf(pitch_m_per_rad):
         return ObjectTwist.translation("y", speed_m_s)
     return ObjectTwist.screw("y", speed_m_s / pitch_m_per_rad, pitch_m_per_rad)
+
+
+# A change of way turns the pivots by as much (a right angle: 90 deg); the rollers wait,
+# and the path with them, until both pivots are within `PIVOT_SETTLED_RAD` of their
+# targets (for at most `PIVOT_WAIT_MAX_S` a turn), so the object is not rolled the wrong
+# way meanwhile.
+class ScrewAlongPath(ScrewObject):
+    """Screw the object along waypoints in frame O's y-z plane, turning with its way."""
+
+    type_name = "screw_along_path"
+
+    @dataclass(frozen=True)
+    class Params:
+        waypoints_m: tuple[tuple[float, float], ...] = param(
+            "points [y, z] of frame O to visit in straight legs, from where the object is at"
+            " the start (y along the rollers' axes, z along the fingers)"
+        )
+        pitch_m_per_rad: float = param(
+            "advance per radian of turn about the way of travel (set by the rollers'"
+            " crossing angle); .inf slides without turning",
+            range=(0.0, math.inf),
+        )
+        speed_m_s: float = param("speed along the path", 0.004, range=(0.0, 0.05))
+        use_touch: bool = param(
+            "track the object from the rollers' measured motion with the felt contacts;"
+            " false: dead reckoning on the commanded motion (the open-loop twin)",
+            True,
+        )
+        position_gain_1_s: float = param(
+            "correcting speed per metre the tracked position is off the path",
+            3.0,
+            range=(0.0, 50.0),
+        )
+        max_correction_m_s: float = param("largest correcting speed", 0.004, range=(0.0, 0.05))
+        lost_after_s: float = param(
+            "FAILURE when neither roller has felt contact for this long", 0.3, range=(0.0, None)
+        )
+        rotation_from: str = param(
+            "what the object's turn is taken from: 'rigid', the no-slip map (the turn"
+            " commanded is the turn made); 'touch', the rotation inferred from the felt"
+            " contacts' motion (the paper's inference, a ball's curvature from the"
+            " half-width), which a loop holds at the commanded turn about the way of travel",
+            "rigid",
+            choices=ROTATION_FROM_CHOICES,
+        )
+        turn_gain_1_s: float = param(
+            "rotation_from 'touch': how fast the turn is trimmed per unit of relative turn"
+            " error (integral gain)",
+            0.5,
+            range=(0.0, 10.0),
+        )
+
+        def __post_init__(self) -> None:
+            if not self.waypoints_m:
+                raise ParamValueError("waypoints_m needs at least one point [y, z]")
+            for point in self.waypoints_m:
+                if (
+                    not isinstance(point, (list, tuple))
+                    or len(point) != 2
+                    or not all(
+                        isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+                        for c in point
+                    )
+                ):
+                    raise ParamValueError(
+                        "waypoints_m: each point is [y, z] in m (two finite numbers),"
+                        f" got {point!r}"
+                    )
+            if self.pitch_m_per_rad == 0.0:
+                raise ParamValueError(
+                    "pitch_m_per_rad 0 turns without advancing: use set_object_twist to spin"
+                )
+            if self.speed_m_s <= 0.0:
+                raise ParamValueError("speed_m_s must be above 0")
+
+    outputs = (
+        Port(
+            "position_m",
+            "where the object has got in frame O's (y, z) plane, from the start (m)",
+            "/object/position_m",
+        ),
+    )
+    plane_path: PlanePath
+    position_yz_m: np.ndarray
+    commanded_yz_m_s: np.ndarray
+    waited_s: float  # the time the path was held for the pivots, in all
+    waiting_s: float  # ... and for the turn under way
+    felt_rotation: FeltRotation
+    turn_scale: float  # rotation_from 'touch': the factor on the commanded turn
+
+    def start(self) -> None:
+        ObjectMotion.start(self)
+        p = self.params
+        self.plane_path = PlanePath.through(p.waypoints_m, p.speed_m_s)
+        self.position_yz_m = np.zeros(2)
+        self.commanded_yz_m_s = np.zeros(2)
+        self.last_contact_s = 0.0
+        self.waited_s = 0.0
+        self.waiting_s = 0.0
+        self.felt_rotation = FeltRotation()
+        self.turn_scale = 1.0
+
+    def update(self) -> Status:
+        assert self.ctx is not None
+        p = self.params
+        state = hand_state(self)
+        now_s = self.elapsed_s()
+        dt_s = 1.0 / self.ctx.rate_hz
+        if p.use_touch:
+            contacts = self.felt_contacts(state)
+            if contacts is None:
+                if now_s - self.last_contact_s >= p.lost_after_s:
+                    self.feedback_message = (
+                        f"lost the object: no contact on either roller for {p.lost_after_s:g} s"
+                    )
+                    return Status.FAILURE
+                contacts = {f: FingerContact(base_joint_half_width_m(state)) for f in FINGERS}
+            else:
+                self.last_contact_s = now_s
+            moved = self.kinematics.object_twist(
+                {f: state.fingers[f].roller_velocity_rad_s for f in FINGERS},
+                {f: state.fingers[f].pivot_rad for f in FINGERS},
+                contacts,
+            )
+            self.position_yz_m = self.position_yz_m + moved.linear[1:] * dt_s
+        else:
+            contacts = {f: FingerContact(base_joint_half_width_m(state)) for f in FINGERS}
+            self.position_yz_m = self.position_yz_m + self.commanded_yz_m_s * dt_s
+        self.write("position_m", tuple(float(c) for c in self.position_yz_m))
+        path_s = now_s - self.waited_s
+        wanted = np.array(self.plane_path.position_m(path_s))
+        path_velocity = np.array(self.plane_path.velocity_m_s(path_s))
+        velocity = path_velocity.copy()
+        if p.use_touch:
+            correction = p.position_gain_1_s * (wanted - self.position_yz_m)
+            size = float(np.hypot(*correction))
+            if size > p.max_correction_m_s:
+                correction *= p.max_correction_m_s / size
+            velocity += correction
+        if path_s >= self.plane_path.duration_s:
+            end = self.plane_path.points_m[-1]
+            self.feedback_message = (
+                f"at ({self.position_yz_m[0] * 1000:+.1f}, {self.position_yz_m[1] * 1000:+.1f})"
+                f" mm (last waypoint ({end[0] * 1000:+.1f}, {end[1] * 1000:+.1f}) mm)"
+            )
+            return Status.SUCCESS
+        if p.use_touch and p.rotation_from == "touch":
+            self.trim_turn(state, contacts, path_velocity, dt_s)
+        twist = plane_screw_twist(velocity, path_velocity * self.turn_scale, p.pitch_m_per_rad)
+        try:
+            targets = self.kinematics.finger_commands(twist, contacts, self.pivot_commands_rad)
+        except ValueError as error:
+            self.feedback_message = f"cannot screw the object that way: {error}"
+            return Status.FAILURE
+        turning = max(abs(targets[f].pivot_rad - state.fingers[f].pivot_rad) for f in FINGERS)
+        if turning > PIVOT_SETTLED_RAD and self.waiting_s < PIVOT_WAIT_MAX_S:
+            targets = {f: replace(t, roller_velocity_rad_s=0.0) for f, t in targets.items()}
+            self.waited_s += dt_s
+            self.waiting_s += dt_s
+            velocity = np.zeros(2)
+        else:
+            self.waiting_s = 0.0
+        self.commanded_yz_m_s = velocity
+        self.send(targets)
+        self.feedback_message = (
+            f"at ({self.position_yz_m[0] * 1000:+.1f}, {self.position_yz_m[1] * 1000:+.1f}) mm,"
+            f" path at ({wanted[0] * 1000:+.1f}, {wanted[1] * 1000:+.1f}) mm"
+        )
+        return Status.RUNNING
+
+    def trim_turn(
+        self,
+        state: HandState,
+        contacts: dict[str, FingerContact],
+        path_velocity_yz_m_s: np.ndarray,
+        dt_s: float,
+    ) -> None:
+        """Feel the ball's rotation (a sphere of the half-width) and integrate the relative
+        error of its turn about the way of travel into `turn_scale`."""
+        frames = felt_frames(self)
+        if frames:
+            d_m = float(np.mean([c.d_m for c in contacts.values()]))
+            self.felt_rotation.feel(self.kinematics, state, frames, 1.0 / d_m)
+        speed_m_s = float(np.hypot(*path_velocity_yz_m_s))
+        felt = self.felt_rotation.rotation_rad_s
+        pitch = self.params.pitch_m_per_rad
+        if felt is None or speed_m_s == 0.0 or math.isinf(pitch) or self.waiting_s > 0.0:
+            return
+        way = path_velocity_yz_m_s / speed_m_s
+        wanted_rad_s = speed_m_s / pitch
+        felt_rad_s = float(felt[1:] @ way)
+        error = (wanted_rad_s - felt_rad_s) / wanted_rad_s
+        self.turn_scale += self.params.turn_gain_1_s * error * dt_s
+        self.turn_scale = min(RATE_SCALE_RANGE[1], max(RATE_SCALE_RANGE[0], self.turn_scale))
+
+
+def plane_screw_twist(
+    velocity_yz_m_s: np.ndarray, path_velocity_yz_m_s: np.ndarray, pitch_m_per_rad: float
+) -> ObjectTwist:
+    """Move at `velocity_yz_m_s` in frame O's (y, z) plane, turning about the path's way of
+    travel by 1/pitch per metre of it (corrections off the path only translate)."""
+    linear = (0.0, float(velocity_yz_m_s[0]), float(velocity_yz_m_s[1]))
+    if math.isinf(pitch_m_per_rad):
+        return ObjectTwist(linear_m_s=linear)
+    turn = np.asarray(path_velocity_yz_m_s, float) / pitch_m_per_rad
+    return ObjectTwist((0.0, float(turn[0]), float(turn[1])), linear)

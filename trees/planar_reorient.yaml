@@ -22,6 +22,9 @@ blackboard:
   # themselves, and pushing them back hard (gain 4, integral 4) threw irregular_b out.
   centre_gain_1_s: 1.0          # correcting velocity per metre the contacts are off centre
   centre_integral_gain_1_s2: 0.0
+  # rigid: the rollers' speed from the no-slip map; touch: the rate held by the rotation
+  # inferred from the contacts' motion (docs/results.md compares the two)
+  spin_rotation_from: rigid
 trees:
   planar_reorient:
     sequence:
@@ -34,5 +37,6 @@ trees:
             centre: both
             gain_1_s: "{centre_gain_1_s}"
             integral_gain_1_s2: "{centre_integral_gain_1_s2}"
+            rotation_from: "{spin_rotation_from}"
             duration_s: "{spin_duration_s}"
         - stop_rollers: {}

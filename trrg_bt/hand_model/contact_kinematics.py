@@ -429,6 +429,26 @@ class RollerContactKinematics:
         """`object_twist(roller_velocities_rad_s, pivots_rad, contacts)` on these rollers."""
         return object_twist(roller_velocities_rad_s, pivots_rad, contacts, geometry=self.geometry)
 
+    def object_rotation(
+        self,
+        finger: str,
+        pivot_rad: float,
+        contact_uv_rad: Sequence[float],
+        contact_uv_rate_rad_s: Sequence[float],
+        roller_velocity_rad_s: float,
+        object_curvature_1_m: float | np.ndarray,
+    ) -> np.ndarray:
+        """`object_rotation_from_touch(...)` on these rollers."""
+        return object_rotation_from_touch(
+            finger,
+            pivot_rad,
+            contact_uv_rad,
+            contact_uv_rate_rad_s,
+            roller_velocity_rad_s,
+            object_curvature_1_m,
+            geometry=self.geometry,
+        )
+
 
 # --- the paper's per-contact equation -------------------------------------------------
 def rotation_psi(psi_rad: float) -> np.ndarray:
@@ -516,3 +536,45 @@ def object_rotation_in_contact_frame(
     if relative_to == "hand":
         rotation = rotation + np.array([roller * math.cos(u), 0.0])
     return rotation
+
+
+def object_rotation_from_touch(
+    finger: str,
+    pivot_rad: float,
+    contact_uv_rad: Sequence[float],
+    contact_uv_rate_rad_s: Sequence[float],
+    roller_velocity_rad_s: float,
+    object_curvature_1_m: float | np.ndarray,
+    *,
+    geometry: RollerGeometry = DEFAULT_GEOMETRY,
+) -> np.ndarray:
+    """The object's rotation relative to the hand in frame O (rad/s), from one finger's
+    sensed contact motion: `object_rotation_in_contact_frame` (the paper's equation, the
+    object's contact frame aligned with the roller's, psi = 0) turned from the contact
+    frame at (u, v) into frame O through the finger's stator at `pivot_rad`.
+
+    Unlike the rigid map (`object_twist`), which takes the contact on the grasp axis and
+    fixed on the roller, this counts the contact's own motion round and along the roller,
+    which a non-round object makes as it turns. The spin about the contact normal is not
+    observed: the result has no component along it.
+    """
+    uv = np.asarray(contact_uv_rad, dtype=float)
+    if uv.shape != (2,) or not np.all(np.isfinite(uv)):
+        raise ValueError(f"contact_uv_rad must be 2 finite numbers, got {uv}")
+    u = max(-geometry.u_max, min(geometry.u_max, float(uv[0])))
+    v = float(uv[1])
+    w_x, w_y = object_rotation_in_contact_frame(
+        geometry, u, contact_uv_rate_rad_s, roller_velocity_rad_s, object_curvature_1_m
+    )
+    side = _side(finger)
+    pivot = _finite("pivot_rad", pivot_rad)
+    to_mid_plane = np.array([-side, 0.0, 0.0])
+    around = surface_direction(finger, pivot)
+    axis = roller_axis(finger, pivot)
+    frame_x = (
+        -math.sin(u) * math.cos(v) * to_mid_plane
+        + math.sin(u) * math.sin(v) * around
+        + math.cos(u) * axis
+    )
+    frame_y = -math.sin(v) * to_mid_plane - math.cos(v) * around
+    return w_x * frame_x + w_y * frame_y

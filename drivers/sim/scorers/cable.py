@@ -4,8 +4,9 @@ never letting it go slack?
 From the simulator's ground truth, sampled every `CABLE_SAMPLE_EVERY_TICKS` ticks: where
 the rollers touch the cable, as arc length from its anchor; the span from the anchor to
 that point; and the cable's pull on the rollers towards the anchor, its tension. Traced
-towards the anchor is how far that arc length fell from its start to its least; away, how
-far it then rose. Success needs all of:
+towards the anchor is the most that arc length fell from any earlier sample to a later
+one; away, the most it rose: each way is counted in whichever order the tree traces.
+Success needs all of:
 
 - each way at least `CABLE_TRACED_FRACTION` of the tree's `trace_distance_m` (arc length
   on the cable: where the cable is carried along with the hand, it is not traced);
@@ -45,7 +46,9 @@ class CableScorer(SampledScorer):
         self.anchor_m, self.bodies, self.distance_m = anchor_m, bodies, distance_m
         self.start_s_m: float | None = None
         self.least_s_m = np.inf
-        self.last_s_m = 0.0
+        self.most_s_m = -np.inf
+        self.towards_m = 0.0  # the largest fall of the arc length so far
+        self.away_m = 0.0  # the largest rise
         self.max_excess_m = 0.0
         self.untouched_since_s: float | None = None
         self.dropped_at_s: float | None = None
@@ -80,7 +83,9 @@ class CableScorer(SampledScorer):
         if self.start_s_m is None:
             self.start_s_m = s_m
         self.least_s_m = min(self.least_s_m, s_m)
-        self.last_s_m = s_m
+        self.most_s_m = max(self.most_s_m, s_m)
+        self.towards_m = max(self.towards_m, self.most_s_m - s_m)
+        self.away_m = max(self.away_m, s_m - self.least_s_m)
 
     def _judge_tension(self, run, truth, towards_anchor: np.ndarray) -> None:
         """Add the time since the last sample to `slack_s` if the tension is low while a
@@ -104,8 +109,7 @@ class CableScorer(SampledScorer):
             return Verdict(False, None, f"dropped the cable at {self.dropped_at_s:.1f} s")
         if self.start_s_m is None:
             return Verdict(False, None, "the rollers never touched the cable")
-        towards_m = self.start_s_m - self.least_s_m
-        away_m = self.last_s_m - self.least_s_m
+        towards_m, away_m = self.towards_m, self.away_m
         least_n = self.least_tension_n if np.isfinite(self.least_tension_n) else 0.0
         summary = (
             f"traced {towards_m * 1000:.1f} mm towards the anchor and {away_m * 1000:.1f} mm"

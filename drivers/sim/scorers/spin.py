@@ -108,6 +108,16 @@ class SpinScorer(SampledScorer):
                 return f"the {self.body} is resting on {prefix.replace('_', ' ')}"
         return None
 
+    def rate_figures(self, judged: list[tuple[float, float]]) -> dict[str, float]:
+        """The judged windows' mean rate and their RMS error from the command (relative)."""
+        if not judged:
+            return {}
+        rates = np.array([r for _, r in judged])
+        return {
+            "rate_mean_rad_s": float(np.mean(rates)),
+            "rate_rms_error": float(np.sqrt(np.mean((rates / self.rate_rad_s - 1.0) ** 2))),
+        }
+
     def verdict(self) -> Verdict:
         if self._started_s is None:
             best = max((r for _, r in self.window_rates), default=0.0)
@@ -115,16 +125,17 @@ class SpinScorer(SampledScorer):
         if self._dropped:
             turns = abs(self.turned_rad) / (2 * math.pi)
             return Verdict(False, None, f"dropped after {turns:.1f} turns: {self._dropped}")
-        if self.min_turns is not None:
-            turns = abs(self.turned_rad) / (2 * math.pi)
-            if turns < self.min_turns:
-                return Verdict(False, None, f"only {turns:.1f} of {self.min_turns:g} turns")
-            return Verdict(True, self.window_rates[-1][0], f"{turns:.1f} turns, held")
         judged_from = self._started_s + SPIN_SETTLE_S
         judged_to = self._started_s + self.duration_s - SPIN_WINDOW_S
         judged = [
             (t, r) for t, r in self.window_rates if judged_from + SPIN_WINDOW_S <= t <= judged_to
         ]
+        if self.min_turns is not None:
+            turns = abs(self.turned_rad) / (2 * math.pi)
+            data = {"turns": turns, **self.rate_figures(judged)}
+            if turns < self.min_turns:
+                return Verdict(False, None, f"only {turns:.1f} of {self.min_turns:g} turns", data)
+            return Verdict(True, self.window_rates[-1][0], f"{turns:.1f} turns, held", data)
         needed = max(1, math.floor((judged_to - judged_from) / SPIN_WINDOW_S) - 1)
         if len(judged) < needed:
             return Verdict(False, None, f"spun for too short a time ({len(judged)} windows)")
