@@ -35,6 +35,13 @@ def where_it_runs(path: Path) -> tuple[bool, bool]:
 WHERE = {p: where_it_runs(p) for p in RUNNABLE}
 ON_THE_MOCK = [p for p in RUNNABLE if WHERE[p][0]]
 TASKS = [p for p in RUNNABLE if WHERE[p][1]]
+# Trees run on the simulator by a test of their own, which checks more of what they do:
+# not run again here, to keep the suite within its time.
+OWN_TESTS = {
+    "actuation_modes": "test_actuation_modes.py (each mode, judged from ground truth)",
+    "roll_vs_regrasp": "test_experiment_roll_vs_regrasp.py (a condition through trrg-experiment)",
+}
+SIM_TASKS = [p for p in TASKS if p.relative_to(TREES).parts[0] not in OWN_TESTS]
 
 
 def tree_id(path: Path) -> str:
@@ -52,10 +59,14 @@ def test_tree_runs_to_success(path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("path", TASKS, ids=tree_id)
-def test_task_tree_runs_on_the_simulator_and_closed_loop_ones_succeed(path, sim_calibrated):
+@pytest.mark.parametrize("path", SIM_TASKS, ids=tree_id)
+def test_task_tree_runs_on_the_simulator_and_closed_loop_ones_succeed(
+    path, sim_calibrated, tmp_path, monkeypatch
+):
     """Seed 1 of each task on the simulator, judged by the tree's scorer; an open-loop
-    twin need only run (docs/results.md has their rates over 20 seeds)."""
+    twin need only run (docs/results.md has their rates over 20 seeds). Run from a
+    folder of its own: what a tree writes (a scan's files) goes there."""
+    monkeypatch.chdir(tmp_path)
     (trial,) = run_trials(path, [1], plugins=PLUGINS).results
     assert trial.error is None, trial.error
     assert trial.outcome in ("success", "failure"), trial.message

@@ -17,7 +17,8 @@ SCENE_DOCS = {
     "empty": "No object: the hand in free space 0.2 m above the table (TCP start +-2 mm).",
     "pen": (
         "A pen (capsule, radius 4-6 mm, 120-150 mm, 8-20 g) on two posts between the rollers,"
-        " centre +-1 mm off the mid-plane, yaw +-2 deg; roller friction 1.0-1.4."
+        " centre +-1 mm off the mid-plane, yaw +-2 deg; roller friction 1.0-1.4; two pokes"
+        " (0.2-0.6 N, 50-150 ms, 3-9 s in)."
     ),
     "card_deck": (
         "4-8 cards (88.9 x 63.5 x 0.3 mm, 1.6-2.0 g) on a 60 mm stand, their near edge"
@@ -36,7 +37,7 @@ SCENE_DOCS = {
     ),
     "planar_ellipse": (
         "An elliptic disc (semi-axes 25-35 mm along the grasp axis, 15-25 mm vertical, 8-12 mm"
-        " thick) on two posts between the rollers, to spin about a horizontal axis."
+        " thick) on two posts between the rollers, to spin about a horizontal axis; two pokes."
     ),
     "cable": (
         "A cable (flexcomp dim=1, radius 1.5-2.5 mm, 15-30 g/m) from an anchor 90-110 mm"
@@ -48,12 +49,12 @@ SCENE_DOCS = {
     "planar_irregular_a": (
         "An irregular convex disc (outline through 7 random radii in 20-32 mm, smoothed and"
         " convex-hulled; 8-12 mm thick, 10-30 g, friction 0.4-0.8) on two posts between the"
-        " rollers, to spin about a horizontal axis."
+        " rollers, to spin about a horizontal axis; two pokes."
     ),
     "planar_irregular_b": (
         "An irregular convex disc (outline through 9 random radii in 16-34 mm, smoothed and"
         " convex-hulled; 8-12 mm thick, 10-30 g, friction 0.4-0.8) on two posts between the"
-        " rollers, to spin about a horizontal axis."
+        " rollers, to spin about a horizontal axis; two pokes."
     ),
     "credit_card": (
         "A credit card (85.6 x 54 x 0.76 mm, 4.5-5.5 g, friction 0.3-0.6) upright in a"
@@ -82,6 +83,7 @@ SCENE_DOCS = {
     ),
 }
 
+# Every task scene also draws the hand's build errors per seed (docs/simulator.md).
 SIM_DOC = (
     "MuJoCo simulation of the TRRG on a kinematic UR5e: rolling contacts, synthetic"
     " tactile camera frames read by the perception pipeline."
@@ -89,9 +91,15 @@ SIM_DOC = (
 SCORERS = {
     "card_pick": "trrg_bt.drivers.sim.scorers.card:card_pick_scorer",
     "pen_rotate": "trrg_bt.drivers.sim.scorers.spin:pen_rotate_scorer",
+    "pen_axis": "trrg_bt.drivers.sim.scorers.pen_axis:pen_axis_scorer",
     "sphere_screw": "trrg_bt.drivers.sim.scorers.screw:sphere_screw_scorer",
+    "sphere_path": "trrg_bt.drivers.sim.scorers.sphere_path:sphere_path_scorer",
     "planar_reorient": "trrg_bt.drivers.sim.scorers.spin:planar_reorient_scorer",
     "cable_trace": "trrg_bt.drivers.sim.scorers.cable:cable_trace_scorer",
+    "scan_card": "trrg_bt.drivers.sim.scorers.scan:scan_card_scorer",
+    "scan_cup": "trrg_bt.drivers.sim.scorers.scan:scan_cup_scorer",
+    "prism_turn": "trrg_bt.drivers.sim.scorers.prism_turn:prism_turn_scorer",
+    "roller_mode": "trrg_bt.drivers.sim.scorers.roller_modes:roller_mode_scorer",
 }
 
 

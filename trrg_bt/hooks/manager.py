@@ -17,6 +17,7 @@ from trrg_bt.hooks import specs
 from trrg_bt.hooks.registries import (
     ControllerRegistry,
     DuplicateNameError,
+    ExperimentRegistry,
     NodeRegistry,
     PluginError,
     Registry,
@@ -33,6 +34,7 @@ HOOKS = (
     ("trrg_register_controllers", "controllers"),
     ("trrg_register_scenes", "scenes"),
     ("trrg_register_scorers", "scorers"),
+    ("trrg_register_experiments", "experiments"),
 )
 
 
@@ -47,6 +49,7 @@ class Plugins:
     controllers: ControllerRegistry = field(default_factory=ControllerRegistry)
     scenes: SceneRegistry = field(default_factory=SceneRegistry)
     scorers: Registry[Any] = field(default_factory=lambda: Registry("scorer"))
+    experiments: ExperimentRegistry = field(default_factory=ExperimentRegistry)
 
     def plugin_names(self) -> list[str]:
         return sorted(name for name, _ in self.manager.list_name_plugin() if name is not None)

@@ -16,6 +16,7 @@ from typing import Any, Generic, TypeVar
 T = TypeVar("T")
 _PLAIN_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _TARGET = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_][\w.]*$")
+_EXPERIMENT_NAME = re.compile(r"^[a-z][a-z0-9]*(-[a-z0-9]+)*$")
 _UNLOADED = object()
 
 
@@ -280,3 +281,19 @@ class ControllerRegistry(Registry[Any]):
             self._replaced[name] = self._entries[name]
         finally:
             self._entries[name] = replacement
+
+
+class ExperimentRegistry(Registry[Any]):
+    """Experiments: names are what users type after `trrg-experiment`, so lower-case words
+    joined by hyphens (`roll-vs-regrasp`)."""
+
+    def __init__(self) -> None:
+        super().__init__("experiment")
+
+    def _checked(self, name: str) -> str:
+        if isinstance(name, str) and name and not _EXPERIMENT_NAME.match(name):
+            raise ValueError(
+                f"experiment {name!r}: names are lower-case words joined by hyphens,"
+                " such as 'roll-vs-regrasp'"
+            )
+        return super()._checked(name)

@@ -76,3 +76,16 @@ def trrg_register_scorers(scorers):
     `trrg_bt.errors.UsageError` if the backend has no ground truth it can read (a hardware
     backend) or the scene is not one it can judge.
     """
+
+
+@hookspec
+def trrg_register_experiments(experiments):
+    """Add experiments: `experiments.add("name", obj)` (a lower-case name, words joined by
+    hyphens), run with `trrg-experiment name`, listed by `trrg-experiment --list`.
+
+    `obj` has a one-line `doc`, `add_arguments(parser)` (its options, on an argparse
+    parser) and `run(args, plugins) -> int` (the exit code); the built-in
+    `roll-vs-regrasp` in `trrg_bt.tools.experiments.roll_vs_regrasp` is one. An experiment
+    typically runs trees over seeds through `trrg_bt.tools.trials` and tabulates what its
+    scorers recorded (`Verdict.data`).
+    """

@@ -29,6 +29,7 @@ class Verdict:
     success: bool
     time_to_success_s: float | None  # run time from which the task stayed done to the end
     detail: str  # a short reason, e.g. "card_1 held" or "2 cards off the deck"
+    data: dict[str, Any] | None = None  # what the scorer recorded, for an experiment's tables
 
 
 class Scorer:

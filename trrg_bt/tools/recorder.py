@@ -34,6 +34,7 @@ from trrg_bt.hal.tactile_frame import TactileFrame, tactile_key
 from trrg_bt.hand_model.limits import FINGERS
 from trrg_bt.hand_model.roller_geometry import RollerGeometry
 from trrg_bt.runtime.runner import Run, RunResult
+from trrg_bt.sensors.scan.recording import ScanResult
 from trrg_bt.tools.display import format_summary, render_tree
 from trrg_bt.tools.scene_recording import SCENE_ROOT, SceneRecording
 from trrg_bt.tree.blackboard import ARM_STATE_KEY, HAND_COMMAND_KEY, HAND_STATE_KEY
@@ -78,6 +79,10 @@ class RerunRecorder:
     and arrows along the principal axes, as long as the contact's semi-axes), each
     cleared when a frame no longer has it. A frame published again with the same
     sequence (a sensor flagging it stale) adds only scalars, at the tick it came.
+
+    At the end, every finished tactile scan on the blackboard (`write_scan`'s result at
+    `/scan/<name>`) is logged: its picture at `scan/<name>/image` and its points (m) at
+    `scan/<name>/points`.
     """
 
     def __init__(
@@ -169,12 +174,23 @@ class RerunRecorder:
             self._flush()
             self._stream.set_time("tick", sequence=run.tick)
             self._stream.set_time("sim_time", duration=result.sim_time_s)
+            self._log_scans(run.context.blackboard)
             level = {"success": "INFO", "failure": "WARN"}.get(result.outcome, "ERROR")
             summary = self._rr.TextLog(format_summary(result, run), level=level)
             self._stream.log("run/result", summary)
             self._stream.flush()
         finally:
             self._stream.disconnect()
+
+    def _log_scans(self, board: Any) -> None:
+        """Every finished tactile scan on the blackboard (`write_scan`'s results): its
+        picture at `scan/<name>/image` and its points (m) at `scan/<name>/points`."""
+        for key, value in board.items():
+            if isinstance(value, ScanResult):
+                root = _entity("scan", *key.strip("/").split("/")[1:])
+                self._stream.log(f"{root}/image", self._rr.Image(value.image))
+                points = self._rr.Points3D(value.points_m, colors=value.colours, radii=0.0001)
+                self._stream.log(f"{root}/points", points)
 
     def _record_statuses(self) -> None:
         """Every node's status every tick (so plots have no gaps), an event per change."""

@@ -461,6 +461,7 @@ _LOGO_BOXES = (
     ((0.0, 0.0), (0.001, 0.006)),
     ((0.0, -0.01), (0.0015, 0.0015)),
 )
+LOGO_BOXES = _LOGO_BOXES  # public: the scan scorer compares a scan with the true logo
 
 
 def _cup_turntable(cup: CupTurntableConfig, table_z_m: float) -> ObjectMjcf:

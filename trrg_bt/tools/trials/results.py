@@ -45,6 +45,8 @@ class TrialResult:
     wall_time_s: float = 0.0
     message: str = ""  # the run's own message (failing node, fault)
     error: str | None = None  # the trial itself broke (worker or scorer): not a verdict
+    data: dict[str, Any] | None = None  # what the scorer recorded (`Verdict.data`)
+    hand: dict[str, Any] | None = None  # the simulated hand's build errors and pokes
 
 
 @dataclass(frozen=True)
@@ -131,6 +133,22 @@ def format_result(result: TrialResult) -> str:
     return (
         f"{result.seed:>6}  {result.outcome:<8} {verdict:<8} {result.sim_time_s:>6.2f}"
         f" {result.wall_time_s:>7.1f}  {detail}"
+    )
+
+
+def format_hand_build(build: dict[str, Any]) -> str:
+    """One line for a simulated hand's build (`launch.hand_build`): per finger A/B."""
+
+    def pair(key: str, digits: int) -> str:
+        return "/".join(f"{v:+.{digits}f}" for v in build[key])
+
+    scale = "/".join(f"{(v - 1) * 100:+.2f}" for v in build["roller_motion_scale"])
+    pokes = build.get("pokes", [])
+    return (
+        f"hand A/B: pivot zero {pair('pivot_zero_error_deg', 2)} deg,"
+        f" roller radius {pair('roller_radius_error_mm', 3)} mm, roller motion {scale} %,"
+        f" base zero {pair('grip_zero_error_mm', 3)} mm, backlash"
+        f" {build['backlash_deg']:.2f} deg; {len(pokes)} poke{'s' if len(pokes) != 1 else ''}"
     )
 
 

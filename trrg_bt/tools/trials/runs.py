@@ -11,7 +11,7 @@ from typing import Any
 
 from trrg_bt.errors import TreeError, TreeErrors, UsageError, did_you_mean
 from trrg_bt.hooks.manager import Plugins, load_plugins
-from trrg_bt.runtime.launch import LaunchOptions, launch
+from trrg_bt.runtime.launch import LaunchOptions, hand_build, launch
 from trrg_bt.runtime.scoring import Scorer, ScorerFactory
 from trrg_bt.tools.trials.results import CRASH, TrialResult
 
@@ -89,6 +89,7 @@ def _judged_run(job: TrialJob, plugins: Plugins, observers: list[Any]) -> TrialR
         "sim_time_s": result.sim_time_s,
         "wall_time_s": result.wall_time_s,
         "message": result.message,
+        "hand": watch.hand,
     }
     if watch.scorer is None:  # the run ended before it started (a node's setup raised)
         detail = f"the run ended before the scorer saw it: {result.message}"
@@ -107,6 +108,7 @@ def _judged_run(job: TrialJob, plugins: Plugins, observers: list[Any]) -> TrialR
         success=verdict.success,
         time_to_success_s=verdict.time_to_success_s if verdict.success else None,
         detail=verdict.detail,
+        data=verdict.data,
     )
 
 
@@ -130,11 +132,13 @@ class _ScoredRun:
         self.factory = factory
         self.scorer: Scorer | None = None
         self.error: Exception | None = None
+        self.hand: dict[str, Any] | None = None  # the simulated hand as built, for replays
 
     def on_start(self, run) -> None:
         self._guard(lambda: self._start(run))
 
     def _start(self, run) -> None:
+        self.hand = hand_build(run.backend)
         self.scorer = self.factory(run.tree, run.backend)
         self.scorer.on_start(run)
 
