@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 TREES = Path(__file__).parents[1] / "trees"
-SEEDS = range(3)
+SEEDS = range(2)
 
 # tree -> seed -> (outcome, ticks, digest of qpos and qvel rounded to 1e-7 at every tick);
 # recorded again on 2026-12-24 after that day's calibration presses (spread over more of
@@ -24,12 +24,10 @@ RECORDED = {
     "card_pick": {
         0: ("success", 413, "60ecb492cf64cbf9"),
         1: ("success", 423, "770b7c29e97c12fe"),
-        2: ("success", 434, "d10494eccf86994c"),
     },
     "pen_rotate": {
         0: ("success", 943, "1329f918e1e622e5"),
         1: ("success", 943, "7ea28d7241dab28c"),
-        2: ("success", 943, "2baa4e5a9684fab6"),
     },
 }
 

@@ -40,6 +40,7 @@ TASKS = [p for p in RUNNABLE if WHERE[p][1]]
 OWN_TESTS = {
     "actuation_modes": "test_actuation_modes.py (each mode, judged from ground truth)",
     "roll_vs_regrasp": "test_experiment_roll_vs_regrasp.py (a condition through trrg-experiment)",
+    "scan_cup.yaml": "test_scan_cup.py (its passes scripted, the cloud against the true surface)",
 }
 SIM_TASKS = [p for p in TASKS if p.relative_to(TREES).parts[0] not in OWN_TESTS]
 
