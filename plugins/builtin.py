@@ -9,12 +9,7 @@ from trrg_bt.plugins.cable_tracing import TraceCable
 from trrg_bt.plugins.contact_location import FeelContactLocation
 from trrg_bt.plugins.controllers import CENTRING_LOOP, CONTACT_KINEMATICS, PICentringLoop
 from trrg_bt.plugins.grip import Grasp, Release
-from trrg_bt.plugins.object_motion import (
-    HoldContactCentred,
-    ScrewAlongPath,
-    ScrewObject,
-    SetObjectTwist,
-)
+from trrg_bt.plugins.object_motion import HoldContactCentred, SetObjectTwist
 from trrg_bt.plugins.rolling import Pivot, Roll, StopRollers
 from trrg_bt.plugins.scanning import (
     SURFACE_SCAN,
@@ -23,6 +18,7 @@ from trrg_bt.plugins.scanning import (
     RecordScan,
     WriteScan,
 )
+from trrg_bt.plugins.screwing import ScrewAlongPath, ScrewObject
 from trrg_bt.plugins.shear_control import ReactiveRoller, TrackShear
 from trrg_bt.plugins.tactile_events import ContactDetected, WatchShearTransient
 from trrg_bt.plugins.timing import Wait

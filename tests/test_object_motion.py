@@ -15,12 +15,11 @@ from trrg_bt.hand_model.contact_kinematics import FingerContact, finger_commands
 from trrg_bt.hand_model.rotations import rotation_vector
 from trrg_bt.plugins.object_motion import (
     HoldContactCentred,
-    ScrewObject,
     SetObjectTwist,
     contact_offset_m,
     felt_axis_angle_rad,
-    screw_twist,
 )
+from trrg_bt.plugins.screwing import ScrewObject, screw_twist
 from trrg_bt.testing import run_yaml
 from trrg_bt.tree.params import ParamValueError
 

@@ -21,7 +21,7 @@ from trrg_bt.hand_model.contact_kinematics import (
 )
 from trrg_bt.hand_model.limits import FINGERS
 from trrg_bt.hand_model.roller_geometry import RollerGeometry
-from trrg_bt.plugins.object_motion import ScrewAlongPath, plane_screw_twist
+from trrg_bt.plugins.screwing import ScrewAlongPath, plane_screw_twist
 from trrg_bt.testing import run_yaml
 from trrg_bt.tree.params import ParamValueError
 

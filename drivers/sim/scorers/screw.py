@@ -16,13 +16,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from py_trees.common import Status
 
+from trrg_bt.drivers.sim.scorers.node_window import NodeWindowScorer, pitch_problem
 from trrg_bt.errors import UsageError
 from trrg_bt.hand_model.limits import FINGERS
 from trrg_bt.hand_model.rotations import rotation_matrix, rotation_vector
 from trrg_bt.hand_model.trajectory import WaypointPath
-from trrg_bt.runtime.scoring import SampledScorer, Verdict, ground_truth_of
+from trrg_bt.runtime.scoring import Verdict, ground_truth_of
 
 SCREW_SAMPLE_EVERY_TICKS = 2
 SCREW_MAX_ERROR_M = 0.002
@@ -33,14 +33,14 @@ SCREW_NODE_TYPE = "screw_object"
 TOOL_Y = np.array([0.0, 1.0, 0.0])
 
 
-class ScrewScorer(SampledScorer):
+class ScrewScorer(NodeWindowScorer):
     """`body` moved along `path` (tool y) with `pitch_m_per_rad` while a screw node ran."""
+
+    node_type = SCREW_NODE_TYPE
 
     def __init__(self, body: str, path: WaypointPath, pitch_m_per_rad: float):
         super().__init__(SCREW_SAMPLE_EVERY_TICKS)
         self.body, self.path, self.pitch_m_per_rad = body, path, pitch_m_per_rad
-        self.started_s: float | None = None
-        self.ended_s: float | None = None
         self._start_y_m = 0.0
         self._previous_rotation: np.ndarray | None = None
         self.turn_rad = 0.0  # turned about tool y, both ways counted
@@ -49,16 +49,6 @@ class ScrewScorer(SampledScorer):
         self.max_error_m = 0.0
         self.end_error_m: float | None = None
         self.held_at_end = ""
-
-    def on_tick(self, run) -> None:
-        status = _screw_node_status(run)
-        if self.started_s is None and status == Status.RUNNING:
-            self.started_s = run.now_s
-            self._take(run)
-        elif self.started_s is not None and self.ended_s is None and status != Status.RUNNING:
-            self.ended_s = run.now_s
-            self._take(run)
-        super().on_tick(run)
 
     def sample(self, run) -> None:
         if self.started_s is None:
@@ -82,13 +72,12 @@ class ScrewScorer(SampledScorer):
             self.max_error_m = max(self.max_error_m, abs(moved_m - wanted_m))
         elif self.end_error_m is None:
             self.end_error_m = abs(moved_m - self.path.waypoints_m[-1])
-            self.held_at_end = _held_problem(truth, self.body)
+            self.held_at_end = held_problem(truth, self.body)
 
     def verdict(self) -> Verdict:
-        if self.started_s is None:
-            return Verdict(False, None, f"the tree never ran {SCREW_NODE_TYPE}")
-        if self.ended_s is None or self.end_error_m is None:
-            return Verdict(False, None, f"{SCREW_NODE_TYPE} never finished")
+        unfinished = self.window_problem(self.end_error_m is not None)
+        if unfinished:
+            return unfinished
         if self.held_at_end:
             return Verdict(False, None, f"dropped: {self.held_at_end}")
         pitch = self.travel_m / self.turn_rad if self.turn_rad else math.inf
@@ -98,22 +87,13 @@ class ScrewScorer(SampledScorer):
         )
         if self.max_error_m > SCREW_MAX_ERROR_M or self.end_error_m > SCREW_END_ERROR_M:
             return Verdict(False, None, f"off the path: {summary}")
-        if math.isfinite(self.pitch_m_per_rad):
-            if abs(pitch - self.pitch_m_per_rad) > SCREW_PITCH_TOLERANCE * self.pitch_m_per_rad:
-                return Verdict(False, None, f"wrong pitch: {summary}")
-        elif self.turn_rad > SCREW_PITCH_TOLERANCE:
-            return Verdict(False, None, f"turned while sliding: {summary}")
+        problem = pitch_problem(pitch, self.pitch_m_per_rad, self.turn_rad, SCREW_PITCH_TOLERANCE)
+        if problem:
+            return Verdict(False, None, f"{problem}: {summary}")
         return Verdict(True, self.ended_s, summary)
 
 
-def _screw_node_status(run) -> Status | None:
-    for node in run.tree.nodes:
-        if getattr(node.behaviour, "type_name", None) == SCREW_NODE_TYPE:
-            return node.behaviour.status
-    return None
-
-
-def _held_problem(truth, body: str) -> str:
+def held_problem(truth, body: str) -> str:
     for finger in FINGERS:
         force_n = sum(c.normal_force_n for c in truth.contacts_between(body, f"{finger}_roller"))
         if force_n < SCREW_MIN_ROLLER_FORCE_N:

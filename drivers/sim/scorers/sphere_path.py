@@ -20,31 +20,31 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from py_trees.common import Status
 
+from trrg_bt.drivers.sim.scorers.node_window import NodeWindowScorer, pitch_problem
 from trrg_bt.drivers.sim.scorers.screw import (
     SCREW_PITCH_TOLERANCE,
     SCREW_SAMPLE_EVERY_TICKS,
-    _held_problem,
+    held_problem,
 )
 from trrg_bt.errors import UsageError
 from trrg_bt.hand_model.rotations import rotation_matrix, rotation_vector
 from trrg_bt.hand_model.trajectory import PlanePath
-from trrg_bt.runtime.scoring import SampledScorer, Verdict, ground_truth_of
+from trrg_bt.runtime.scoring import Verdict, ground_truth_of
 
 PATH_MAX_ERROR_M = 0.003  # corners swing the pivots, rolling a little off the way meanwhile
 PATH_END_ERROR_M = 0.0015
 PATH_NODE_TYPE = "screw_along_path"
 
 
-class PlanePathScorer(SampledScorer):
+class PlanePathScorer(NodeWindowScorer):
     """`body` moved along `path` (tool y, z) with `pitch_m_per_rad` while the node ran."""
+
+    node_type = PATH_NODE_TYPE
 
     def __init__(self, body: str, path: PlanePath, pitch_m_per_rad: float):
         super().__init__(SCREW_SAMPLE_EVERY_TICKS)
         self.body, self.path, self.pitch_m_per_rad = body, path, pitch_m_per_rad
-        self.started_s: float | None = None
-        self.ended_s: float | None = None
         self._start_yz_m = np.zeros(2)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None  # rotation, (y, z)
         self.turn_rad = 0.0  # about the way of travel, both ways counted
@@ -52,16 +52,6 @@ class PlanePathScorer(SampledScorer):
         self.max_error_m = 0.0
         self.end_error_m: float | None = None
         self.held_at_end = ""
-
-    def on_tick(self, run) -> None:
-        status = _path_node_status(run)
-        if self.started_s is None and status == Status.RUNNING:
-            self.started_s = run.now_s
-            self._take(run)
-        elif self.started_s is not None and self.ended_s is None and status != Status.RUNNING:
-            self.ended_s = run.now_s
-            self._take(run)
-        super().on_tick(run)
 
     def sample(self, run) -> None:
         if self.started_s is None:
@@ -86,13 +76,12 @@ class PlanePathScorer(SampledScorer):
             self.max_error_m = max(self.max_error_m, error_m)
         elif self.end_error_m is None:
             self.end_error_m = float(np.hypot(*(moved - np.array(self.path.points_m[-1]))))
-            self.held_at_end = _held_problem(truth, self.body)
+            self.held_at_end = held_problem(truth, self.body)
 
     def verdict(self) -> Verdict:
-        if self.started_s is None:
-            return Verdict(False, None, f"the tree never ran {PATH_NODE_TYPE}")
-        if self.ended_s is None or self.end_error_m is None:
-            return Verdict(False, None, f"{PATH_NODE_TYPE} never finished")
+        unfinished = self.window_problem(self.end_error_m is not None)
+        if unfinished:
+            return unfinished
         pitch = self.travel_m / self.turn_rad if self.turn_rad else math.inf
         summary = (
             f"path error max {self.max_error_m * 1000:.2f} mm, end {self.end_error_m * 1000:.2f}"
@@ -109,11 +98,9 @@ class PlanePathScorer(SampledScorer):
             return Verdict(False, None, f"dropped: {self.held_at_end}; {summary}", data)
         if self.max_error_m > PATH_MAX_ERROR_M or self.end_error_m > PATH_END_ERROR_M:
             return Verdict(False, None, f"off the path: {summary}", data)
-        if math.isfinite(self.pitch_m_per_rad):
-            if abs(pitch - self.pitch_m_per_rad) > SCREW_PITCH_TOLERANCE * self.pitch_m_per_rad:
-                return Verdict(False, None, f"wrong pitch: {summary}", data)
-        elif self.turn_rad > SCREW_PITCH_TOLERANCE:
-            return Verdict(False, None, f"turned while sliding: {summary}", data)
+        problem = pitch_problem(pitch, self.pitch_m_per_rad, self.turn_rad, SCREW_PITCH_TOLERANCE)
+        if problem:
+            return Verdict(False, None, f"{problem}: {summary}", data)
         return Verdict(True, self.ended_s, summary, data)
 
 
@@ -132,13 +119,6 @@ def nearest_on_path(path: PlanePath, point_m: np.ndarray) -> tuple[float, np.nda
         if distance_m < best[0]:
             best = (distance_m, leg / length_m)
     return best
-
-
-def _path_node_status(run) -> Status | None:
-    for node in run.tree.nodes:
-        if getattr(node.behaviour, "type_name", None) == PATH_NODE_TYPE:
-            return node.behaviour.status
-    return None
 
 
 def sphere_path_scorer(tree, backend) -> PlanePathScorer:
