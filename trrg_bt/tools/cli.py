@@ -142,10 +142,13 @@ def _existing_file(text: str) -> Path:
 
 
 # --- what trrg-run and trrg-trials share -----------------------------------------------
-def add_launch_flags(parser: argparse.ArgumentParser, timeout_s: float | None = None) -> None:
+def add_launch_flags(
+    parser: argparse.ArgumentParser, timeout_s: float | None = None, tree_optional: bool = False
+) -> None:
     """The tree and the flags that say where and how it runs, for every command that
-    starts runs; `timeout_s` is the command's default run-time limit (None: no limit)."""
-    parser.add_argument("tree", help="tree file (YAML)")
+    starts runs; `timeout_s` is the command's default run-time limit (None: no limit);
+    `tree_optional` for a command that may run trees named elsewhere."""
+    parser.add_argument("tree", nargs="?" if tree_optional else None, help="tree file (YAML)")
     parser.add_argument(
         "--backend",
         help="backend to run on (trrg-nodes lists them; default: sim if installed, else mock)",

@@ -4,7 +4,8 @@ a tree (`file:line:col`, the setting's dotted path, a did-you-mean).
 
 A settings type is a frozen dataclass whose fields are either settings declared with
 `trrg_bt.tree.params.param` or sections: fields whose type is another such dataclass (a
-section with no required setting may be left out). `settings_schema` derives the JSON
+section with no required setting may be left out), or a list of them (`tuple[Section,
+...]`, declared with `param` for its doc and default). `settings_schema` derives the JSON
 Schema for editors from the same declaration.
 """
 
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -61,6 +63,16 @@ def is_section(hint: Any) -> bool:
     return isinstance(hint, type) and dataclasses.is_dataclass(hint)
 
 
+def section_list_item(hint: Any) -> type | None:
+    """The section type of a field that is a list of sections (`tuple[Section, ...]`)."""
+    if typing.get_origin(hint) is not tuple:
+        return None
+    args = typing.get_args(hint)
+    if len(args) == 2 and args[1] is Ellipsis and is_section(args[0]):
+        return args[0]
+    return None
+
+
 def _section(
     located: Located, cls: type, path: str, errors: list[TreeError], max_errors: int
 ) -> Any:
@@ -99,6 +111,10 @@ def _section(
         if is_section(hint):
             values[name] = _section(item, hint, _join(path, name), errors, max_errors)
             continue
+        item_type = section_list_item(hint)
+        if item_type is not None:
+            values[name] = _section_list(item, item_type, _join(path, name), errors, max_errors)
+            continue
         values[name] = _value(item, field_spec(f, hint), _join(path, name), errors)
     if len(errors) > errors_before:
         return None
@@ -107,6 +123,21 @@ def _section(
     except (TypeError, ValueError) as error:  # a cross-field check in __post_init__
         errors.append(TreeError(located.loc, str(error), where))
         return None
+
+
+def _section_list(
+    located: Located, cls: type, path: str, errors: list[TreeError], max_errors: int
+) -> tuple[Any, ...] | None:
+    if not located.is_list:
+        errors.append(
+            TreeError(located.loc, f"expects a list of sections, got {brief(located.plain())}", path)
+        )
+        return None
+    sections = tuple(
+        _section(item, cls, f"{path}[{index}]", errors, max_errors)
+        for index, item in enumerate(located.value)
+    )
+    return None if any(section is None for section in sections) else sections
 
 
 def _value(item: Located, spec: ParamSpec, path: str, errors: list[TreeError]) -> Any:
@@ -144,8 +175,15 @@ def _section_schema(cls: type) -> dict[str, Any]:
     required = []
     for f in dataclasses.fields(cls):
         hint = hints[f.name]
+        item_type = section_list_item(hint)
         if is_section(hint):
             properties[f.name] = _section_schema(hint)
+        elif item_type is not None:
+            properties[f.name] = {
+                "description": f.metadata.get("doc", ""),
+                "type": "array",
+                "items": _section_schema(item_type),
+            }
         else:
             properties[f.name] = _setting_schema(field_spec(f, hint))
         if _missing(f, hint):

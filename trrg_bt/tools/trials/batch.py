@@ -163,7 +163,9 @@ def run_sweep(
     reports: list[TrialsReport] = []
     report_of: list[TrialsReport] = []  # per job
     for number, (setting, sets) in enumerate(zip(settings, chosen, strict=True)):
-        reports.append(TrialsReport(str(options.tree), name, backend_name, sets=dict(setting)))
+        reports.append(
+            TrialsReport(str(options.tree), name, backend_name, sets=dict(setting), scene=scene)
+        )
         for seed in seeds:
             run = dataclasses.replace(base, seed=seed, sets=sets)
             record = None

@@ -30,6 +30,7 @@ from trrg_bt.tools.trials.results import (
     format_summary,
 )
 from trrg_bt.tools.trials.runs import DEFAULT_TIMEOUT_S
+from trrg_bt.tools.trials.suite import SUITE_FILE
 
 MAX_SETTINGS = 1000  # a grid larger than this is a typo, not a plan
 
@@ -138,7 +139,7 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         description="Run a tree over N randomised seeds and score each run from the"
         " simulator's ground truth: success rate (95% Wilson interval) and time to success.",
     )
-    add_launch_flags(parser, timeout_s=DEFAULT_TIMEOUT_S)
+    add_launch_flags(parser, timeout_s=DEFAULT_TIMEOUT_S, tree_optional=True)
     parser.add_argument(
         "--seeds", type=_count("seeds"), required=True, metavar="N", help="number of seeds to run"
     )
@@ -175,7 +176,24 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--scorer", help="scorer to judge runs with (default: the tree's 'scorer')")
     parser.add_argument("--json", metavar="FILE", help="write every run's result as JSON")
+    parser.add_argument(
+        "--all",
+        nargs="?",
+        const=str(SUITE_FILE),
+        metavar="SUITE",
+        help="instead of one tree, every task of the suite file (default docs/results.yaml):"
+        " closed-loop trees and open-loop twins on the same seeds, and the paper's claims",
+    )
+    parser.add_argument(
+        "--markdown", metavar="FILE", help="--all: write the tables as Markdown (docs/results.md)"
+    )
     args = parser.parse_args(argv)
+    if args.all is not None:
+        return suite_main(args, argv)
+    if args.tree is None:
+        raise UsageError("give a tree file, or --all for the suite's trees")
+    if args.markdown:
+        raise UsageError("--markdown writes the tables of --all: give --all too")
     if args.address and args.engine != "ray":
         raise UsageError("--address names a Ray cluster: give --engine ray too")
     options = launch_options(args, args.first_seed)
@@ -267,3 +285,81 @@ def _summaries(reports: list[TrialsReport], sweeping: bool, seeds: range, partia
     errors = sum(r.summary().errors for r in done)
     if errors:
         print(f"{errors} trial(s) broke: see --json for their detail")
+
+
+def suite_main(args, argv: Sequence[str] | None) -> int:
+    """`trrg-trials --all`: every row of the suite over the same seeds, then the tables."""
+    import shlex
+
+    from trrg_bt.tools.trials.suite import Row, load_suite, run_suite, suite_markdown, suite_rows
+
+    for flag, given in (
+        ("a tree file", args.tree),
+        ("--scene", args.scene),
+        ("--scorer", args.scorer),
+        ("--sweep", args.sweep),
+        ("--record-failures", args.record_failures),
+    ):
+        if given:
+            raise UsageError(f"--all runs the suite's trees on their own scenes: drop {flag}")
+    suite_path = Path(args.all)
+    suite = load_suite(suite_path)
+    markdown_path = Path(args.markdown) if args.markdown else None
+    json_path = Path(args.json) if args.json else None
+    for flag, path in (("--markdown", markdown_path), ("--json", json_path)):
+        if path is not None and not path.parent.is_dir():
+            raise UsageError(f"{flag}: directory '{path.parent}' does not exist")
+    args.tree = str(suite_path)  # a file that exists, replaced by each row's tree
+    base = launch_options(args, args.first_seed)
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    engine = Engine(args.engine, args.workers, isolate=True, address=args.address)
+
+    def run_row(options, row) -> TrialsReport:
+        scene = f" on scene {row.scene}" if row.scene else ""
+        print(f"\n## {row.task}: {row.tree}{scene}", flush=True)
+        print(TABLE_HEADER, flush=True)
+        (report,) = run_sweep(
+            options,
+            seeds,
+            [{}],
+            row.scorer,
+            engine,
+            None,
+            None,
+            lambda _report, trial: print(format_result(trial), flush=True),
+        )
+        for line in format_summary(report.summary()):
+            print(line)
+        return report
+
+    print(
+        f"trrg-trials --all {suite_path}: {len(suite.tasks)} tasks, seeds"
+        f" {seeds[0]}..{seeds[-1]}, {engine.describe(len(seeds))}"
+    )
+    done: list[tuple[Row, TrialsReport]] = []
+    interrupted = False
+    try:
+        for row_done in run_suite(suite, suite_path, base, run_row):
+            done.append(row_done)
+    except TrialsInterrupted:
+        interrupted = True
+        print(
+            f"interrupted: {len(done)} of {len(suite_rows(suite))} rows done; the tables of those"
+        )
+    hand = "the nominal hand" if base.ideal_hand else "the imperfect hand"
+    hand += "" if base.ideal_hand or not base.undisturbed else " without pokes"
+    hand += "" if base.ideal_hand or base.undisturbed else " with its pokes"
+    command = "trrg-trials " + shlex.join(list(argv) if argv is not None else sys.argv[1:])
+    text = suite_markdown(suite, done, command, seeds, hand)
+    if markdown_path is not None:
+        markdown_path.write_text(text)
+        print(f"\ntables written to {markdown_path}")
+    else:
+        print("\n" + text)
+    if json_path is not None:
+        data = {"rows": [{"task": row.task, **report.to_json()} for row, report in done]}
+        json_path.write_text(json.dumps(data, indent=2) + "\n")
+        print(f"results written to {json_path}")
+    sys.stdout.flush()
+    broke = any(report.summary().errors for _row, report in done)
+    return EXIT_FAULT if interrupted or broke else EXIT_SUCCESS

@@ -70,6 +70,7 @@ class TrialsReport:
     backend: str
     results: list[TrialResult] = field(default_factory=list)
     sets: dict[str, Any] = field(default_factory=dict)  # a sweep's setting; {} otherwise
+    scene: str | None = None  # the scene the runs were set up in
 
     def summary(self) -> TrialsSummary:
         n = len(self.results)
@@ -99,6 +100,7 @@ class TrialsReport:
             "tree": self.tree,
             "scorer": self.scorer,
             "backend": self.backend,
+            "scene": self.scene,
             "sets": self.sets,
             "summary": asdict(self.summary()),
             "trials": [asdict(r) for r in self.results],

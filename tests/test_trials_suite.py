@@ -1,0 +1,207 @@
+"""trrg-trials --all: the suite file read like a tree (positions, did-you-mean), every task's
+closed-loop tree and open-loop twins run on the same seeds, and the Markdown tables with
+the paper's claims judged from the figures."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from outside_plugin import environment_with, install_plugin
+
+from trrg_bt.errors import TreeErrors
+from trrg_bt.tools.trials.command import trials_main
+from trrg_bt.tools.trials.results import TrialResult, TrialsReport
+from trrg_bt.tools.trials.suite import (
+    Row,
+    Suite,
+    SuiteClaim,
+    SuiteTask,
+    failure_kinds,
+    judge_claims,
+    load_suite,
+)
+
+BIN = Path(sys.executable).parent
+ROOT = Path(__file__).parents[1]
+
+# Succeeds on seeds not 1 mod 3 while the tree's `d` is under 0.2; else the object "drops".
+JUDGE = """
+from trrg_bt.hooks.specs import hookimpl
+from trrg_bt.runtime.scoring import Scorer, Verdict
+
+
+class Judge(Scorer):
+    def __init__(self, seed, d):
+        self.seed, self.d = seed, d
+
+    def verdict(self):
+        if self.d >= 0.2:
+            return Verdict(False, None, f"dropped after {self.d:g} s")
+        if self.seed % 3 == 1:
+            return Verdict(False, None, "spun too slow: 3.1 rad/s")
+        return Verdict(True, self.d, "held")
+
+
+@hookimpl
+def trrg_register_scorers(scorers):
+    scorers.add(
+        "judge",
+        lambda tree, backend: Judge(backend.options.seed, tree.initial_blackboard["/d"]),
+    )
+"""
+TREE = "version: 1\nmain: t\nscorer: judge\nblackboard: {{d: {d}}}\ntrees:\n  t: {{wait: {{duration_s: '{{d}}'}}}}\n"
+SUITE = """\
+version: 1
+trees_folder: trees
+tuned_on_seeds: [0, 1]
+tasks:
+  - task: spin
+    closed_loop: closed.yaml
+    open_loop: [open.yaml]
+claims:
+  - claim: spins when it feels
+    task: spin
+    rate_at_least: 0.6
+  - claim: drops when blind
+    task: spin
+    tree: open.yaml
+    rate_at_most: 0.1
+    failures_say: dropped
+  - claim: spins every time
+    task: spin
+    rate_at_least: 0.9
+    note: seed 1 is slow
+"""
+
+
+@pytest.fixture
+def lab(tmp_path):
+    site = install_plugin(tmp_path / "site", "judge", JUDGE)
+    (tmp_path / "trees").mkdir()
+    (tmp_path / "trees" / "closed.yaml").write_text(TREE.format(d=0.1))
+    (tmp_path / "trees" / "open.yaml").write_text(TREE.format(d=0.3))
+    suite = tmp_path / "suite.yaml"
+    suite.write_text(SUITE)
+    return site, suite
+
+
+def test_all_runs_each_tree_on_the_same_seeds_and_writes_the_tables(lab, tmp_path):
+    site, suite = lab
+    markdown = tmp_path / "results.md"
+    done = subprocess.run(
+        [BIN / "trrg-trials", "--all", str(suite), "--backend", "mock", "--seeds", "3"]
+        + ["--markdown", str(markdown), "--workers", "2"],
+        env=environment_with(site),
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "## spin: closed.yaml" in done.stdout and "## spin: open.yaml" in done.stdout
+    text = markdown.read_text()
+    assert f"trrg-trials --all {suite} --backend mock --seeds 3" in text
+    assert "Seeds 0-2 on the nominal hand" in text
+    row = next(line for line in text.splitlines() if line.startswith("| spin |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    # task, scene, closed tree, rate, untuned seeds (2 only), time, failures, open tree...
+    assert cells[2:5] == ["`closed.yaml`", "2/3 = 67 % (21-94 %)", "1/1 = 100 % (21-100 %)"]
+    assert cells[5] == "0.10 s" and cells[6] == "spun too slow (1)"
+    assert cells[7:] == ["`open.yaml`", "0/3 = 0 % (0-56 %)", "dropped after N s (3)"]
+    claims = {line.split("|")[1].strip(): line for line in text.splitlines() if "|" in line}
+    assert "**reproduced**" in claims["spins when it feels"]
+    assert "3 of 3 failures 'dropped'" in claims["drops when blind"]
+    assert "**reproduced**" in claims["drops when blind"]
+    assert "**not reproduced**" in claims["spins every time"]
+    assert "seed 1 is slow" in claims["spins every time"]
+
+
+def result(seed: int, success: bool, detail: str) -> TrialResult:
+    return TrialResult(seed, "success", success, 1.0 if success else None, detail)
+
+
+def test_failures_are_counted_by_kind_with_their_numbers_left_out():
+    report = TrialsReport("t", "judge", "sim")
+    report.results = [
+        result(0, False, "dropped after 1.2 turns: the pen rests on the table"),
+        result(1, False, "dropped after 3.0 turns: roller A lost it"),
+        result(2, False, "2 cards off the deck, 1 held"),
+        result(3, True, "held"),
+    ]
+    assert failure_kinds(report) == "dropped after N turns (2), N cards off the deck (1)"
+    report.results = [result(0, True, "held")]
+    assert failure_kinds(report) == "none"
+
+
+def test_a_claim_is_judged_over_all_the_scenes_of_its_tree_and_unmeasured_if_not_run():
+    suite = Suite(
+        tasks=(SuiteTask("planar", "closed.yaml", ("open.yaml",), ("a", "b")),),
+        claims=(
+            SuiteClaim("keeps spinning", "planar", rate_at_least=0.75),
+            SuiteClaim("drops blind", "planar", tree="open.yaml", failures_say="dropped"),
+        ),
+    )
+    a, b = TrialsReport("closed", "s", "sim"), TrialsReport("closed", "s", "sim")
+    a.results = [result(0, True, "ok"), result(1, True, "ok")]
+    b.results = [result(0, True, "ok"), result(1, False, "dropped")]
+    done = [
+        (Row("planar", "closed.yaml", "a", True), a),
+        (Row("planar", "closed.yaml", "b", True), b),
+    ]
+    spinning, blind = judge_claims(suite, done)
+    assert spinning.reproduced is True and spinning.measured.startswith("3/4 = 75 %")
+    assert blind.reproduced is None and blind.measured == "not run"
+
+
+def test_a_claim_about_a_tree_the_task_does_not_have_is_refused():
+    with pytest.raises(ValueError, match="not one of task 'card'"):
+        Suite(
+            tasks=(SuiteTask("card", "card.yaml"),),
+            claims=(SuiteClaim("x", "card", tree="pen.yaml"),),
+        )
+
+
+def test_a_mistake_in_the_suite_file_is_reported_where_it_is(tmp_path, capsys):
+    suite = tmp_path / "suite.yaml"
+    suite.write_text(SUITE.replace("    open_loop:", "    opn_loop:"))
+    with pytest.raises(TreeErrors) as raised:
+        load_suite(suite)
+    message = str(raised.value)
+    assert f"{suite}:7:5: [tasks[0].opn_loop] unknown setting 'opn_loop'" in message
+    assert "(did you mean 'open_loop'" in message
+    suite.write_text(SUITE.replace("rate_at_least: 0.6", "rate_at_least: 6"))
+    assert trials_main(["--all", str(suite), "--seeds", "1", "--backend", "mock"]) == 2
+    err = capsys.readouterr().err
+    assert f"{suite}:11:20: [claims[0].rate_at_least]" in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (
+            ["trees/card_pick.yaml", "--all"],
+            "--all runs the suite's trees on their own scenes: drop a tree file",
+        ),
+        (["--all", "--scene", "pen"], "drop --scene"),
+        (["--all", "no_such_suite.yaml"], "--all: suite file 'no_such_suite.yaml' not found"),
+        (["--markdown", "x.md", "trees/card_pick.yaml"], "--markdown writes the tables of --all"),
+        ([], "give a tree file, or --all for the suite's trees"),
+    ],
+)
+def test_bad_suite_flags_exit_2_without_traceback(capsys, monkeypatch, args, message):
+    monkeypatch.chdir(ROOT)
+    assert trials_main([*args, "--seeds", "1"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_the_shipped_suite_names_trees_that_exist():
+    suite = load_suite(ROOT / "docs" / "results.yaml")
+    folder = ROOT / "docs" / suite.trees_folder
+    for task in suite.tasks:
+        for tree in task.trees():
+            assert (folder / tree).is_file(), tree
+    assert suite.claims
