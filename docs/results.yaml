@@ -5,6 +5,10 @@
 #   trrg-trials --all --seeds 100 --workers 2 --imperfect-hand --markdown docs/results.md
 version: 1
 trees_folder: ../trees    # the tree files below are in it
+preface: >-
+  How each task's failures failed, what the simulator lacks for the paper's open-loop
+  failures, the targets and the earlier measurements on the nominal hand:
+  [results_notes.md](results_notes.md).
 tuned_on_seeds: [0, 49]   # tune on these; the table gives the others' rate apart
 tasks:
   - task: card_pick

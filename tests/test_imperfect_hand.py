@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from trrg_bt.drivers.sim import scenes
+from trrg_bt.drivers.sim import build_errors, scenes
 from trrg_bt.drivers.sim.config import HandParams
 from trrg_bt.drivers.sim.harness import make_sim, scene_config
 from trrg_bt.errors import UsageError
@@ -47,18 +47,18 @@ def _inside(values, bounds) -> bool:
 def test_every_task_scene_draws_a_build_within_its_ranges(scene):
     hands = [scene_config(scene, seed).hand for seed in range(12)]
     for hand in hands:
-        assert _inside(hand.pivot_zero_error_rad, scenes.PIVOT_ZERO_ERROR_RANGE_RAD)
-        assert _inside(hand.roller_radius_error_m, scenes.ROLLER_RADIUS_ERROR_RANGE_M)
-        assert _inside(hand.roller_motion_scale, scenes.ROLLER_MOTION_SCALE_RANGE)
+        assert _inside(hand.pivot_zero_error_rad, build_errors.PIVOT_ZERO_ERROR_RANGE_RAD)
+        assert _inside(hand.roller_radius_error_m, build_errors.ROLLER_RADIUS_ERROR_RANGE_M)
+        assert _inside(hand.roller_motion_scale, build_errors.ROLLER_MOTION_SCALE_RANGE)
         # the zeros hold the gels' errors and a mid-plane offset, opposite in A and B
         off_m = [
             z - r for z, r in zip(hand.grip_zero_error_m, hand.roller_radius_error_m, strict=True)
         ]
         midplane_m = (off_m[0] - off_m[1]) / 2
-        touch_limit_m = scenes.GRIP_TOUCH_REPEAT_RANGE_M[1]
-        assert abs(midplane_m) <= scenes.GRIP_MIDPLANE_ERROR_RANGE_M[1] + touch_limit_m
+        touch_limit_m = build_errors.GRIP_TOUCH_REPEAT_RANGE_M[1]
+        assert abs(midplane_m) <= build_errors.GRIP_MIDPLANE_ERROR_RANGE_M[1] + touch_limit_m
         assert abs(off_m[0] + off_m[1]) <= 2 * touch_limit_m  # the gap between the gels
-        assert _inside([hand.backlash_rad], scenes.BACKLASH_RANGE_RAD)
+        assert _inside([hand.backlash_rad], build_errors.BACKLASH_RANGE_RAD)
     assert len({hand.build_record()["pivot_zero_error_deg"][0] for hand in hands}) == 12
     for hand in hands:  # each finger its own draw
         assert hand.roller_motion_scale[0] != hand.roller_motion_scale[1]
@@ -107,12 +107,12 @@ def test_the_ideal_hand_is_the_nominal_one_with_the_seeds_frictions():
 def test_pen_and_planar_scenes_poke_their_object(scene):
     for seed in range(6):
         config = scene_config(scene, seed)
-        assert len(config.pokes) == scenes.POKES_PER_RUN
+        assert len(config.pokes) == build_errors.POKES_PER_RUN
         for poke in config.pokes:
             assert poke.body == POKED_SCENES[scene]
-            assert _inside([poke.start_s], scenes.POKE_START_RANGE_S)
-            assert _inside([poke.duration_s], scenes.POKE_DURATION_RANGE_S)
-            assert _inside([math.hypot(*poke.force_n)], scenes.POKE_FORCE_RANGE_N)
+            assert _inside([poke.start_s], build_errors.POKE_START_RANGE_S)
+            assert _inside([poke.duration_s], build_errors.POKE_DURATION_RANGE_S)
+            assert _inside([math.hypot(*poke.force_n)], build_errors.POKE_FORCE_RANGE_N)
         assert [p.start_s for p in config.pokes] == sorted(p.start_s for p in config.pokes)
         assert config.undisturbed().pokes == ()
         assert scene_config(scene, seed, undisturbed=True).pokes == ()
@@ -199,7 +199,7 @@ def test_launch_asks_for_the_ideal_hand_and_records_the_build():
     assert build["roller_motion_scale"] == [
         round(s, 5) for s in drawn.config.hand.roller_motion_scale
     ]
-    assert len(build["pokes"]) == scenes.POKES_PER_RUN
+    assert len(build["pokes"]) == build_errors.POKES_PER_RUN
     line = format_hand_build(build)
     assert line.startswith("hand A/B: pivot zero ") and line.endswith("; 2 pokes")
     assert len(line) < 160

@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from trrg_bt.drivers.sim.build_errors import draw_pokes, drawn_build, uniform
 from trrg_bt.drivers.sim.config import (
     TOOL_DOWN_RAD,
     CableConfig,
@@ -27,7 +28,6 @@ from trrg_bt.drivers.sim.config import (
     HandParams,
     IrregularConfig,
     PenConfig,
-    Poke,
     PrismConfig,
     SimSceneConfig,
     SphereConfig,
@@ -44,27 +44,6 @@ TCP_JITTER_M = 0.002  # start position, per axis
 ROLLER_FRICTION_RANGE = (1.0, 1.4)  # gel
 TABLE_FRICTION_RANGE = (0.5, 0.7)
 CAMERA_LATENCY_RANGE_S = (0.015, 0.025)
-
-# the hand's build, drawn per seed in every task scene from its own stream (the seed's
-# first child generator), so that the objects a seed draws are the nominal hand's; per
-# finger unless noted, uniform; docs/simulator.md, "The imperfect hand", defends them
-PIVOT_ZERO_ERROR_RANGE_RAD = (-math.radians(2.0), math.radians(2.0))  # five-bar homing
-ROLLER_RADIUS_ERROR_RANGE_M = (-0.00015, 0.00015)  # cast gel thickness
-ROLLER_MOTION_SCALE_RANGE = (0.985, 1.015)  # true roller turn per encoder-read turn
-# base joints: each one's zero is set by closing the fingers until the rollers touch (the
-# hardware file's `closed_rad`), which finds the gap between the gels but not where the
-# mid-plane is: both zeros shift by the same offset in opposite senses, plus what the
-# touch does not repeat; the gels' thickness errors are in the zeros, as they are touched
-GRIP_MIDPLANE_ERROR_RANGE_M = (-0.0003, 0.0003)  # per hand
-GRIP_TOUCH_REPEAT_RANGE_M = (-0.00005, 0.00005)  # per finger
-BACKLASH_RANGE_RAD = (math.radians(0.3), math.radians(1.5))  # one gearbox model: per hand
-
-# pokes on the held object in the pen and planar scenes: a finger's push, drawn per seed
-# from the seed's second child generator, in the window where the trees hold and turn it
-POKES_PER_RUN = 2
-POKE_START_RANGE_S = (3.0, 9.0)
-POKE_DURATION_RANGE_S = (0.05, 0.15)
-POKE_FORCE_RANGE_N = (0.2, 0.6)  # magnitude; direction uniform over the sphere
 
 # pen
 PEN_RADIUS_RANGE_M = (0.004, 0.006)
@@ -189,13 +168,13 @@ def build_pen(rng: np.random.Generator) -> SimSceneConfig:
     """A pen on two posts between the open fingers, its axis along the rollers' axes."""
     base = _task_common(rng)
     tcp_pose = _jittered(rng, TCP_HOME_M)
-    radius_m = _uniform(rng, PEN_RADIUS_RANGE_M)
-    length_m = _uniform(rng, PEN_LENGTH_RANGE_M)
-    mass_kg = _uniform(rng, PEN_MASS_RANGE_KG)
-    friction = _uniform(rng, PEN_FRICTION_RANGE)
-    offset_m = _uniform(rng, PEN_OFFSET_RANGE_M)
-    axial_m = _uniform(rng, PEN_AXIAL_RANGE_M)
-    yaw_rad = _uniform(rng, PEN_YAW_RANGE_RAD)
+    radius_m = uniform(rng, PEN_RADIUS_RANGE_M)
+    length_m = uniform(rng, PEN_LENGTH_RANGE_M)
+    mass_kg = uniform(rng, PEN_MASS_RANGE_KG)
+    friction = uniform(rng, PEN_FRICTION_RANGE)
+    offset_m = uniform(rng, PEN_OFFSET_RANGE_M)
+    axial_m = uniform(rng, PEN_AXIAL_RANGE_M)
+    yaw_rad = uniform(rng, PEN_YAW_RANGE_RAD)
     x, y, z = _roller_centre_m(tcp_pose, base.hand)
     pen = PenConfig(
         radius_m=radius_m,
@@ -212,7 +191,7 @@ def build_pen(rng: np.random.Generator) -> SimSceneConfig:
         tcp_pose=tcp_pose,
         grip_start_m=(grip_m, grip_m),
         objects=(pen,),
-        pokes=_pokes(rng, "pen"),
+        pokes=draw_pokes(rng, "pen"),
     )
 
 
@@ -228,10 +207,10 @@ def build_card_deck(rng: np.random.Generator) -> SimSceneConfig:
     base = _task_common(rng)
     n_cards = int(rng.integers(DECK_CARDS_RANGE[0], DECK_CARDS_RANGE[1] + 1))
     frictions = tuple(float(v) for v in rng.uniform(*CARD_FRICTION_RANGE, n_cards))
-    mass_kg = _uniform(rng, CARD_MASS_RANGE_KG)
-    jitter_x = _uniform(rng, (-DECK_POSITION_JITTER_M[0], DECK_POSITION_JITTER_M[0]))
-    jitter_y = _uniform(rng, (-DECK_POSITION_JITTER_M[1], DECK_POSITION_JITTER_M[1]))
-    yaw_rad = _uniform(rng, DECK_YAW_RANGE_RAD)
+    mass_kg = uniform(rng, CARD_MASS_RANGE_KG)
+    jitter_x = uniform(rng, (-DECK_POSITION_JITTER_M[0], DECK_POSITION_JITTER_M[0]))
+    jitter_y = uniform(rng, (-DECK_POSITION_JITTER_M[1], DECK_POSITION_JITTER_M[1]))
+    yaw_rad = uniform(rng, DECK_YAW_RANGE_RAD)
     card = CardDeckConfig()
     hand = base.hand
     edge_x = DECK_ROLLERS_X_M + DECK_APPROACH_M - DECK_PINCH_INSET_M + jitter_x
@@ -266,11 +245,11 @@ def build_sphere(rng: np.random.Generator) -> SimSceneConfig:
     """A ball on a post between the open fingers, for screw motions with crossed rollers."""
     base = _task_common(rng)
     tcp_pose = _jittered(rng, TCP_HOME_M)
-    radius_m = _uniform(rng, SPHERE_RADIUS_RANGE_M)
+    radius_m = uniform(rng, SPHERE_RADIUS_RANGE_M)
     sphere = SphereConfig(
         radius_m=radius_m,
-        mass_kg=_uniform(rng, SPHERE_MASS_RANGE_KG),
-        friction=_uniform(rng, SPHERE_FRICTION_RANGE),
+        mass_kg=uniform(rng, SPHERE_MASS_RANGE_KG),
+        friction=uniform(rng, SPHERE_FRICTION_RANGE),
         center_m=_roller_centre_m(tcp_pose, base.hand),
     )
     grip_m = radius_m + SPHERE_START_GAP_M
@@ -283,16 +262,16 @@ def build_prism(rng: np.random.Generator) -> SimSceneConfig:
     """A rectangular prism standing on the table, the rollers around its mid-height."""
     base = _task_common(rng)
     half = (
-        _uniform(rng, PRISM_HALF_X_RANGE_M),
-        _uniform(rng, PRISM_HALF_Y_RANGE_M),
-        _uniform(rng, PRISM_HALF_Z_RANGE_M),
+        uniform(rng, PRISM_HALF_X_RANGE_M),
+        uniform(rng, PRISM_HALF_Y_RANGE_M),
+        uniform(rng, PRISM_HALF_Z_RANGE_M),
     )
     prism = PrismConfig(
         half_size_m=half,
-        mass_kg=_uniform(rng, PRISM_MASS_RANGE_KG),
-        friction=_uniform(rng, PRISM_FRICTION_RANGE),
+        mass_kg=uniform(rng, PRISM_MASS_RANGE_KG),
+        friction=uniform(rng, PRISM_FRICTION_RANGE),
         center_m=(TCP_HOME_M[0], TCP_HOME_M[1]),
-        yaw_rad=_uniform(rng, PRISM_YAW_RANGE_RAD),
+        yaw_rad=uniform(rng, PRISM_YAW_RANGE_RAD),
     )
     table_z_m = base.table.top_z_m if base.table is not None else 0.0
     tcp_z = table_z_m + half[2] + base.hand.roller_center_z_m
@@ -310,12 +289,12 @@ def build_planar_ellipse(rng: np.random.Generator) -> SimSceneConfig:
     """An elliptic disc on two posts between the open fingers, to spin about tool y."""
     base = _task_common(rng)
     tcp_pose = _jittered(rng, TCP_HOME_M)
-    a_m, b_m = _uniform(rng, ELLIPSE_A_RANGE_M), _uniform(rng, ELLIPSE_B_RANGE_M)
+    a_m, b_m = uniform(rng, ELLIPSE_A_RANGE_M), uniform(rng, ELLIPSE_B_RANGE_M)
     ellipse = EllipseConfig(
         semi_axes_m=(a_m, b_m),
-        thickness_m=_uniform(rng, ELLIPSE_THICKNESS_RANGE_M),
-        mass_kg=_uniform(rng, ELLIPSE_MASS_RANGE_KG),
-        friction=_uniform(rng, ELLIPSE_FRICTION_RANGE),
+        thickness_m=uniform(rng, ELLIPSE_THICKNESS_RANGE_M),
+        mass_kg=uniform(rng, ELLIPSE_MASS_RANGE_KG),
+        friction=uniform(rng, ELLIPSE_FRICTION_RANGE),
         center_m=_roller_centre_m(tcp_pose, base.hand),
     )
     grip_m = a_m + ELLIPSE_START_GAP_M
@@ -325,7 +304,7 @@ def build_planar_ellipse(rng: np.random.Generator) -> SimSceneConfig:
         tcp_pose=tcp_pose,
         grip_start_m=(grip_m, grip_m),
         objects=(ellipse,),
-        pokes=_pokes(rng, "ellipse"),
+        pokes=draw_pokes(rng, "ellipse"),
     )
 
 
@@ -337,21 +316,21 @@ def build_cable(rng: np.random.Generator) -> SimSceneConfig:
     x, y, z = _roller_centre_m(home, base.hand)
     tilted = rotation_matrix(TOOL_DOWN_RAD) @ rotation_matrix((math.pi / 2 - CABLE_PIVOT_RAD, 0, 0))
     tcp_pose = _tcp_with_rollers_at((x, y, z), tilted, base.hand)
-    span_m = _uniform(rng, CABLE_SPAN_RANGE_M)
-    length_m = span_m + _uniform(rng, CABLE_FREE_END_RANGE_M)
-    pitch, yaw = (_uniform(rng, CABLE_TILT_RANGE_RAD) for _ in range(2))
+    span_m = uniform(rng, CABLE_SPAN_RANGE_M)
+    length_m = span_m + uniform(rng, CABLE_FREE_END_RANGE_M)
+    pitch, yaw = (uniform(rng, CABLE_TILT_RANGE_RAD) for _ in range(2))
     direction = (
         math.cos(pitch) * math.sin(yaw),
         math.cos(pitch) * math.cos(yaw),
         math.sin(pitch),
     )  # from the anchor towards world +y, through the grasp
-    crossing = np.array([x, y, z + _uniform(rng, CABLE_HEIGHT_RANGE_M)])
-    radius_m = _uniform(rng, CABLE_RADIUS_RANGE_M)
+    crossing = np.array([x, y, z + uniform(rng, CABLE_HEIGHT_RANGE_M)])
+    radius_m = uniform(rng, CABLE_RADIUS_RANGE_M)
     cable = CableConfig(
         length_m=length_m,
         radius_m=radius_m,
-        mass_kg=length_m * _uniform(rng, CABLE_DENSITY_RANGE_KG_PER_M),
-        friction=_uniform(rng, CABLE_FRICTION_RANGE),
+        mass_kg=length_m * uniform(rng, CABLE_DENSITY_RANGE_KG_PER_M),
+        friction=uniform(rng, CABLE_FRICTION_RANGE),
         anchor_m=tuple((crossing - span_m * np.array(direction)).tolist()),
         direction=direction,
     )
@@ -393,10 +372,10 @@ def _planar_irregular(
     radii_m = tuple(float(r) for r in rng.uniform(*radii_range_m, n_radii))
     shape = IrregularConfig(
         radii_m=radii_m,
-        phase_rad=_uniform(rng, IRREGULAR_PHASE_RANGE_RAD),
-        thickness_m=_uniform(rng, IRREGULAR_THICKNESS_RANGE_M),
-        mass_kg=_uniform(rng, IRREGULAR_MASS_RANGE_KG),
-        friction=_uniform(rng, IRREGULAR_FRICTION_RANGE),
+        phase_rad=uniform(rng, IRREGULAR_PHASE_RANGE_RAD),
+        thickness_m=uniform(rng, IRREGULAR_THICKNESS_RANGE_M),
+        mass_kg=uniform(rng, IRREGULAR_MASS_RANGE_KG),
+        friction=uniform(rng, IRREGULAR_FRICTION_RANGE),
         center_m=_roller_centre_m(tcp_pose, base.hand),
         name=scene.removeprefix("planar_"),
     )
@@ -408,7 +387,7 @@ def _planar_irregular(
         tcp_pose=tcp_pose,
         grip_start_m=(grip_m, grip_m),
         objects=(shape,),
-        pokes=_pokes(rng, shape.name),
+        pokes=draw_pokes(rng, shape.name),
     )
 
 
@@ -419,18 +398,18 @@ def build_credit_card(rng: np.random.Generator) -> SimSceneConfig:
     x, y, z = _roller_centre_m(tcp_pose, base.hand)
     digits = tuple(int(d) for d in rng.integers(0, 10, CREDIT_CARD_N_DIGITS))
     card = CreditCardConfig(
-        mass_kg=_uniform(rng, CREDIT_CARD_MASS_RANGE_KG),
-        friction=_uniform(rng, CREDIT_CARD_FRICTION_RANGE),
+        mass_kg=uniform(rng, CREDIT_CARD_MASS_RANGE_KG),
+        friction=uniform(rng, CREDIT_CARD_FRICTION_RANGE),
         center_m=(
             x,
-            y + _uniform(rng, CREDIT_CARD_ALONG_RANGE_M),
-            z + _uniform(rng, CREDIT_CARD_HEIGHT_RANGE_M),
+            y + uniform(rng, CREDIT_CARD_ALONG_RANGE_M),
+            z + uniform(rng, CREDIT_CARD_HEIGHT_RANGE_M),
         ),
-        yaw_rad=_uniform(rng, CREDIT_CARD_YAW_RANGE_RAD),
+        yaw_rad=uniform(rng, CREDIT_CARD_YAW_RANGE_RAD),
         digits=digits,
         digits_center_m=(
-            _uniform(rng, CREDIT_CARD_DIGITS_ALONG_RANGE_M),
-            _uniform(rng, CREDIT_CARD_DIGITS_UP_RANGE_M),
+            uniform(rng, CREDIT_CARD_DIGITS_ALONG_RANGE_M),
+            uniform(rng, CREDIT_CARD_DIGITS_UP_RANGE_M),
         ),
     )
     grip_m = card.thickness_m / 2 + card.relief_m + CREDIT_CARD_START_GAP_M
@@ -442,17 +421,17 @@ def build_credit_card(rng: np.random.Generator) -> SimSceneConfig:
 def build_cup_turntable(rng: np.random.Generator) -> SimSceneConfig:
     """A cup with a logo on a damped turntable, the rollers either side at its mid-height."""
     base = _task_common(rng)
-    radius_m = _uniform(rng, CUP_RADIUS_RANGE_M)
-    height_m = _uniform(rng, CUP_HEIGHT_RANGE_M)
+    radius_m = uniform(rng, CUP_RADIUS_RANGE_M)
+    height_m = uniform(rng, CUP_HEIGHT_RANGE_M)
     jitter = rng.uniform(-CUP_POSITION_JITTER_M, CUP_POSITION_JITTER_M, 2)
     cup = CupTurntableConfig(
         outer_radius_m=radius_m,
         height_m=height_m,
-        mass_kg=_uniform(rng, CUP_MASS_RANGE_KG),
-        friction=_uniform(rng, CUP_FRICTION_RANGE),
+        mass_kg=uniform(rng, CUP_MASS_RANGE_KG),
+        friction=uniform(rng, CUP_FRICTION_RANGE),
         center_m=(TCP_HOME_M[0] + float(jitter[0]), TCP_HOME_M[1] + float(jitter[1])),
-        logo_angle_rad=_uniform(rng, CUP_LOGO_ANGLE_RANGE_RAD),
-        turntable_damping_n_m_s_rad=_uniform(rng, TURNTABLE_DAMPING_RANGE_N_M_S_RAD),
+        logo_angle_rad=uniform(rng, CUP_LOGO_ANGLE_RANGE_RAD),
+        turntable_damping_n_m_s_rad=uniform(rng, TURNTABLE_DAMPING_RANGE_N_M_S_RAD),
     )
     table_z_m = base.table.top_z_m if base.table is not None else 0.0
     tcp_z = table_z_m + cup.cup_bottom_z_offset_m + height_m / 2 + base.hand.roller_center_z_m
@@ -487,14 +466,14 @@ def build_calib_ball_press(rng: np.random.Generator) -> SimSceneConfig:
     base = _common(rng)
     tcp_pose = _jittered(rng, TCP_HOME_M)
     x, y, z = _roller_centre_m(tcp_pose, base.hand)
-    pole_m = _uniform(rng, CALIB_BALL_POLE_RANGE_M)
-    along_m = _uniform(rng, CALIB_BALL_ALONG_RANGE_M)
-    height_m = _uniform(rng, CALIB_BALL_HEIGHT_RANGE_M)
+    pole_m = uniform(rng, CALIB_BALL_POLE_RANGE_M)
+    along_m = uniform(rng, CALIB_BALL_ALONG_RANGE_M)
+    height_m = uniform(rng, CALIB_BALL_HEIGHT_RANGE_M)
     pole_m += _roller_shortfall_m(along_m, height_m)
     ball = CalibBallConfig(
         radius_m=CALIB_BALL_RADIUS_M,
         center_m=(x + pole_m - CALIB_BALL_RADIUS_M, y + along_m, z + height_m),
-        friction=_uniform(rng, CALIB_BALL_FRICTION_RANGE),
+        friction=uniform(rng, CALIB_BALL_FRICTION_RANGE),
         along_roller_m=along_m,
         height_m=height_m,
     )
@@ -521,11 +500,11 @@ def _roller_shortfall_m(along_m: float, height_m: float) -> float:
 
 def _common(rng: np.random.Generator) -> SimSceneConfig:
     """What every scene draws first: roller and table friction, camera latency."""
-    hand = HandParams(roller_friction=_uniform(rng, ROLLER_FRICTION_RANGE))
-    table = TableConfig(friction=_uniform(rng, TABLE_FRICTION_RANGE))
+    hand = HandParams(roller_friction=uniform(rng, ROLLER_FRICTION_RANGE))
+    table = TableConfig(friction=uniform(rng, TABLE_FRICTION_RANGE))
     cameras = CameraTiming(
-        latency_s=_uniform(rng, CAMERA_LATENCY_RANGE_S),
-        phase_s=_uniform(rng, (0.0, 1.0 / CameraTiming().frame_rate_hz)),
+        latency_s=uniform(rng, CAMERA_LATENCY_RANGE_S),
+        phase_s=uniform(rng, (0.0, 1.0 / CameraTiming().frame_rate_hz)),
     )
     return SimSceneConfig(hand=hand, contact=ContactParams(), table=table, cameras=cameras)
 
@@ -537,50 +516,6 @@ def _task_common(rng: np.random.Generator) -> SimSceneConfig:
     (hand_rng,) = rng.spawn(1)  # spawning leaves `rng`'s draws as they were
     base = _common(rng)
     return replace(base, hand=drawn_build(hand_rng, base.hand))
-
-
-def drawn_build(rng: np.random.Generator, hand: HandParams) -> HandParams:
-    """`hand` with a build's errors drawn within the ranges above."""
-    pivot_rad = _pair(rng, PIVOT_ZERO_ERROR_RANGE_RAD)
-    radius_m = _pair(rng, ROLLER_RADIUS_ERROR_RANGE_M)
-    motion_scale = _pair(rng, ROLLER_MOTION_SCALE_RANGE)
-    midplane_m = _uniform(rng, GRIP_MIDPLANE_ERROR_RANGE_M)
-    repeat_m = _pair(rng, GRIP_TOUCH_REPEAT_RANGE_M)
-    # the base joint reads the gel's true surface, but about a mid-plane off by midplane_m
-    grip_zero_m = tuple(
-        gel_m + sense * midplane_m + touch_m
-        for gel_m, sense, touch_m in zip(radius_m, (1.0, -1.0), repeat_m, strict=True)
-    )
-    return replace(
-        hand,
-        pivot_zero_error_rad=pivot_rad,
-        roller_radius_error_m=radius_m,
-        roller_motion_scale=motion_scale,
-        grip_zero_error_m=grip_zero_m,
-        backlash_rad=_uniform(rng, BACKLASH_RANGE_RAD),
-    )
-
-
-def _pokes(rng: np.random.Generator, body: str) -> tuple[Poke, ...]:
-    """`POKES_PER_RUN` pushes on `body` from the seed's next child stream, by start time."""
-    (poke_rng,) = rng.spawn(1)
-    pokes = []
-    for _ in range(POKES_PER_RUN):
-        start_s = _uniform(poke_rng, POKE_START_RANGE_S)
-        duration_s = _uniform(poke_rng, POKE_DURATION_RANGE_S)
-        direction = poke_rng.normal(size=3)
-        direction /= np.linalg.norm(direction)
-        force_n = _uniform(poke_rng, POKE_FORCE_RANGE_N) * direction
-        pokes.append(Poke(body, start_s, duration_s, tuple(float(f) for f in force_n)))
-    return tuple(sorted(pokes, key=lambda poke: poke.start_s))
-
-
-def _pair(rng: np.random.Generator, bounds: tuple[float, float]) -> tuple[float, float]:
-    return (_uniform(rng, bounds), _uniform(rng, bounds))
-
-
-def _uniform(rng: np.random.Generator, bounds: tuple[float, float]) -> float:
-    return float(rng.uniform(*bounds))
 
 
 def _jittered(rng: np.random.Generator, position_m: tuple[float, float, float]) -> Pose:

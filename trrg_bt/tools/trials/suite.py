@@ -80,6 +80,7 @@ class Suite:
 
     tasks: tuple[SuiteTask, ...] = param("the tasks, in the table's order")
     trees_folder: str = param("where the tree files are, relative to the suite file", ".")
+    preface: str = param("a paragraph under the page's title (what else to read)", "")
     claims: tuple[SuiteClaim, ...] = param("the paper's claims, judged from the figures", ())
     tuned_on_seeds: tuple[int, ...] = param(
         "[first, last]: the seeds the trees were tuned on; the table gives the other seeds'"
@@ -295,6 +296,8 @@ def suite_markdown(
             f"The trees were tuned on seeds {tuned[0]}-{tuned[1]}: the column 'untuned seeds'"
             " gives the rate on the others alone."
         )
+    if suite.preface:
+        lines += ["", suite.preface.strip()]
     lines += ["", "## Tasks", ""]
     untuned_header = " untuned seeds |" if tuned else ""
     lines.append(
