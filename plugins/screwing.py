@@ -117,16 +117,16 @@ class ScrewObject(ObjectMotion):
         mean_u = float(np.mean(list(latitudes.values())))
         return {f: FingerContact(d_m, latitudes.get(f, mean_u)) for f in FINGERS}
 
-    def sensed_motion(
-        self, state: HandState, now_s: float
-    ) -> tuple[dict[str, FingerContact], np.ndarray | None] | None:
-        """The contacts to command through, and the object's velocity in frame O from the
-        rollers' measured motion (None for the open-loop twin, which dead-reckons); None
-        once neither roller has felt the object for `lost_after_s` (the message set)."""
+    def track(self, state: HandState, now_s: float, dt_s: float) -> dict[str, FingerContact] | None:
+        """The contacts to command through, with the object's tracked place moved on by one
+        tick (`advance`): from the rollers' measured motion with touch, by dead reckoning on
+        the commanded motion without (the open-loop twin). None once neither roller has felt
+        the object for `lost_after_s` (the message set)."""
         p = self.params
         blind = {f: FingerContact(base_joint_half_width_m(state)) for f in FINGERS}
         if not p.use_touch:
-            return blind, None
+            self.advance(None, dt_s)
+            return blind
         contacts = self.felt_contacts(state)
         if contacts is None:
             if now_s - self.last_contact_s >= p.lost_after_s:
@@ -142,7 +142,16 @@ class ScrewObject(ObjectMotion):
             {f: state.fingers[f].pivot_rad for f in FINGERS},
             contacts,
         )
-        return contacts, np.asarray(moved.linear, float)
+        self.advance(np.asarray(moved.linear, float), dt_s)
+        return contacts
+
+    def advance(self, linear_m_s: np.ndarray | None, dt_s: float) -> None:
+        """Move the tracked place on along y by the measured velocity (frame O), or by the
+        commanded one (None)."""
+        if linear_m_s is not None:
+            self.position_m += float(linear_m_s[1]) * dt_s  # forward kinematics
+        else:
+            self.position_m += self.commanded_m_s * dt_s  # dead reckoning
 
     def update(self) -> Status:
         assert self.ctx is not None
@@ -150,14 +159,9 @@ class ScrewObject(ObjectMotion):
         state = hand_state(self)
         now_s = self.elapsed_s()
         dt_s = 1.0 / self.ctx.rate_hz
-        sensed = self.sensed_motion(state, now_s)
-        if sensed is None:
+        contacts = self.track(state, now_s, dt_s)
+        if contacts is None:
             return Status.FAILURE
-        contacts, linear_m_s = sensed
-        if linear_m_s is not None:
-            self.position_m += float(linear_m_s[1]) * dt_s  # forward kinematics
-        else:
-            self.position_m += self.commanded_m_s * dt_s  # dead reckoning
         self.write("position_m", self.position_m)
         wanted_m = self.path.position_m(now_s)
         speed_m_s = self.path.velocity_m_s(now_s)
@@ -292,20 +296,20 @@ class ScrewAlongPath(ScrewObject):
         self.felt_rotation = FeltRotation()
         self.turn_scale = 1.0
 
+    def advance(self, linear_m_s: np.ndarray | None, dt_s: float) -> None:
+        """Move the tracked place on in the (y, z) plane."""
+        velocity = linear_m_s[1:] if linear_m_s is not None else self.commanded_yz_m_s
+        self.position_yz_m = self.position_yz_m + velocity * dt_s
+
     def update(self) -> Status:
         assert self.ctx is not None
         p = self.params
         state = hand_state(self)
         now_s = self.elapsed_s()
         dt_s = 1.0 / self.ctx.rate_hz
-        sensed = self.sensed_motion(state, now_s)
-        if sensed is None:
+        contacts = self.track(state, now_s, dt_s)
+        if contacts is None:
             return Status.FAILURE
-        contacts, linear_m_s = sensed
-        if linear_m_s is not None:
-            self.position_yz_m = self.position_yz_m + linear_m_s[1:] * dt_s
-        else:
-            self.position_yz_m = self.position_yz_m + self.commanded_yz_m_s * dt_s
         self.write("position_m", tuple(float(c) for c in self.position_yz_m))
         path_s = now_s - self.waited_s
         wanted = np.array(self.plane_path.position_m(path_s))
