@@ -6,7 +6,9 @@
 # so that the top card stays at its height as the cards under it leave the pinch. The
 # cards slip at their weakest interface, a few at a time, and the shear on A stays at the
 # card-on-card friction; once only the top card is left between the rollers, A pushes on
-# a card that B grips, and the shear steps up to about twice its level while cards slid.
+# a card that B grips, and the shear steps up to about twice its level while cards slid
+# (1.6-1.7 times on some imperfect hands: tuned on seeds 0-19 of the imperfect hand, where
+# 1.55 and 1.4 both pick one card in 19 of 20 and 1.7 misses the step in 2 of the first 10).
 # That step, once it has lasted, is the signal to stop rolling. A's push is still stored
 # in both gels, sheared along the finger opposite ways (0.9 mm each in seed 2); backing
 # out so loaded, the top card presses on the next (about 0.2 N, ten times its weight) and
@@ -23,7 +25,7 @@ blackboard:
   pinch_force_n: 4.0
   peel_speed_rad_s: -1.5                 # roller A's surface moves into the deck
   settle_s: 0.1                          # the shear's rise as the rolling starts is no event
-  step_ratio: 1.7                        # shear step (x its level while cards slide) that says one card is left
+  step_ratio: 1.55                       # shear step (x its level while cards slide) that says one card is left
   step_hold_s: 0.1                       # ... and lasts this long (a stack tipping as cards leave it spikes for a frame or two)
   peel_timeout_s: 8.0
   unload_admittance_rad_s_n: 0.3         # roller B's give per newton of shear it feels
