@@ -75,7 +75,7 @@ def write_tree(tmp_path: Path, top: str = "", body: str = "{wait: {duration_s: 0
         ([CARD_PICK, "--seeds", "0"], "argument --seeds: expected 1 or more seeds, got 0"),
         ([CARD_PICK, "--seeds", "x"], "argument --seeds: expected a whole number, got 'x'"),
         ([CARD_PICK, "--seeds", "2", "--workers", "0"], "expected 1 or more workers, got 0"),
-        ([CARD_PICK], "the following arguments are required: --seeds"),
+        ([CARD_PICK], "error: --seeds N is required: the number of seeds to run"),
         (["missing.yaml", "--seeds", "2"], "error: tree file 'missing.yaml' not found"),
         (
             [CARD_PICK, "--seeds", "1", "--scorer", "card_pik"],

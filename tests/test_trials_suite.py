@@ -4,6 +4,7 @@ the paper's claims judged from the figures."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -90,10 +91,10 @@ def lab(tmp_path):
 
 def test_all_runs_each_tree_on_the_same_seeds_and_writes_the_tables(lab, tmp_path):
     site, suite = lab
-    markdown = tmp_path / "results.md"
+    markdown, saved = tmp_path / "results.md", tmp_path / "all.json"
     done = subprocess.run(
         [BIN / "trrg-trials", "--all", str(suite), "--backend", "mock", "--seeds", "3"]
-        + ["--markdown", str(markdown), "--workers", "2"],
+        + ["--markdown", str(markdown), "--workers", "2", "--json", str(saved)],
         env=environment_with(site),
         capture_output=True,
         text=True,
@@ -116,6 +117,21 @@ def test_all_runs_each_tree_on_the_same_seeds_and_writes_the_tables(lab, tmp_pat
     assert "**reproduced**" in claims["drops when blind"]
     assert "**not reproduced**" in claims["spins every time"]
     assert "seed 1 is slow" in claims["spins every time"]
+    # the same tables again from the saved runs, with a later run of seed 1 that held
+    later = json.loads(saved.read_text())
+    later["command"] = "trrg-trials --all suite.yaml --seeds 1 --first-seed 1"
+    for row in later["rows"]:
+        row["trials"] = [t for t in row["trials"] if t["seed"] == 1]
+        if row["suite_tree"] == "closed.yaml":
+            row["trials"][0].update(success=True, detail="held", time_to_success_s=0.1)
+    again = tmp_path / "again.md"
+    (tmp_path / "later.json").write_text(json.dumps(later))
+    args = ["--all", str(suite), "--from-json", str(saved), str(tmp_path / "later.json")]
+    assert trials_main([*args, "--markdown", str(again)]) == 0
+    text = again.read_text()
+    assert "trrg-trials --all suite.yaml --seeds 1 --first-seed 1" in text
+    assert "Seeds 0-2 on the nominal hand" in text
+    assert "| `closed.yaml` | 3/3 = 100 % (44-100 %) |" in text
 
 
 def result(seed: int, success: bool, detail: str) -> TrialResult:
@@ -187,8 +203,13 @@ def test_a_mistake_in_the_suite_file_is_reported_where_it_is(tmp_path, capsys):
         ),
         (["--all", "--scene", "pen"], "drop --scene"),
         (["--all", "no_such_suite.yaml"], "--all: suite file 'no_such_suite.yaml' not found"),
-        (["--markdown", "x.md", "trees/card_pick.yaml"], "--markdown writes the tables of --all"),
+        (["--markdown", "x.md", "trees/card_pick.yaml"], "--markdown is for the tables of --all"),
         ([], "give a tree file, or --all for the suite's trees"),
+        (["--all", "--from-json", "missing.json"], "--from-json: cannot read 'missing.json'"),
+        (
+            ["trees/card_pick.yaml", "--from-json", "a.json"],
+            "--from-json is for the tables of --all",
+        ),
     ],
 )
 def test_bad_suite_flags_exit_2_without_traceback(capsys, monkeypatch, args, message):

@@ -141,7 +141,7 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
     )
     add_launch_flags(parser, timeout_s=DEFAULT_TIMEOUT_S, tree_optional=True)
     parser.add_argument(
-        "--seeds", type=_count("seeds"), required=True, metavar="N", help="number of seeds to run"
+        "--seeds", type=_count("seeds"), metavar="N", help="number of seeds to run (required)"
     )
     parser.add_argument(
         "--first-seed", type=_seed, default=0, metavar="S", help="seeds S..S+N-1 (default 0)"
@@ -187,13 +187,23 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--markdown", metavar="FILE", help="--all: write the tables as Markdown (docs/results.md)"
     )
+    parser.add_argument(
+        "--from-json",
+        nargs="+",
+        metavar="FILE",
+        help="--all: make the tables from the --json files of earlier --all runs (their runs"
+        " merged by seed) instead of running",
+    )
     args = parser.parse_args(argv)
+    if args.seeds is None and not (args.all is not None and args.from_json):
+        raise UsageError("--seeds N is required: the number of seeds to run")
     if args.all is not None:
         return suite_main(args, argv)
     if args.tree is None:
         raise UsageError("give a tree file, or --all for the suite's trees")
-    if args.markdown:
-        raise UsageError("--markdown writes the tables of --all: give --all too")
+    if args.markdown or args.from_json:
+        flag = "--markdown" if args.markdown else "--from-json"
+        raise UsageError(f"{flag} is for the tables of --all: give --all too")
     if args.address and args.engine != "ray":
         raise UsageError("--address names a Ray cluster: give --engine ray too")
     options = launch_options(args, args.first_seed)
@@ -291,7 +301,14 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
     """`trrg-trials --all`: every row of the suite over the same seeds, then the tables."""
     import shlex
 
-    from trrg_bt.tools.trials.suite import Row, load_suite, run_suite, suite_markdown, suite_rows
+    from trrg_bt.tools.trials.suite import (
+        Row,
+        load_suite,
+        rows_to_json,
+        run_suite,
+        suite_markdown,
+        suite_rows,
+    )
 
     for flag, given in (
         ("a tree file", args.tree),
@@ -309,6 +326,9 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
     for flag, path in (("--markdown", markdown_path), ("--json", json_path)):
         if path is not None and not path.parent.is_dir():
             raise UsageError(f"{flag}: directory '{path.parent}' does not exist")
+    command = "trrg-trials " + shlex.join(list(argv) if argv is not None else sys.argv[1:])
+    if args.from_json:
+        return _tables_from_json(suite, args.from_json, markdown_path, command)
     args.tree = str(suite_path)  # a file that exists, replaced by each row's tree
     base = launch_options(args, args.first_seed)
     seeds = range(args.first_seed, args.first_seed + args.seeds)
@@ -346,20 +366,58 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
         print(
             f"interrupted: {len(done)} of {len(suite_rows(suite))} rows done; the tables of those"
         )
-    hand = "the nominal hand" if base.ideal_hand else "the imperfect hand"
-    hand += "" if base.ideal_hand or not base.undisturbed else " without pokes"
-    hand += "" if base.ideal_hand or base.undisturbed else " with its pokes"
-    command = "trrg-trials " + shlex.join(list(argv) if argv is not None else sys.argv[1:])
-    text = suite_markdown(suite, done, command, seeds, hand)
+    text = suite_markdown(suite, done, [command], seeds, hand_text(base))
+    _write_tables(text, markdown_path)
+    if json_path is not None:
+        json_path.write_text(json.dumps(rows_to_json(done, command), indent=2) + "\n")
+        print(f"results written to {json_path}")
+    sys.stdout.flush()
+    broke = any(report.summary().errors for _row, report in done)
+    return EXIT_FAULT if interrupted or broke else EXIT_SUCCESS
+
+
+def hand_text(options) -> str:
+    """Which simulated hand the runs were on, for the tables' header."""
+    if options.ideal_hand:
+        return "the nominal hand"
+    return "the imperfect hand" + (" without pokes" if options.undisturbed else " with its pokes")
+
+
+def _write_tables(text: str, markdown_path: Path | None) -> None:
     if markdown_path is not None:
         markdown_path.write_text(text)
         print(f"\ntables written to {markdown_path}")
     else:
         print("\n" + text)
-    if json_path is not None:
-        data = {"rows": [{"task": row.task, **report.to_json()} for row, report in done]}
-        json_path.write_text(json.dumps(data, indent=2) + "\n")
-        print(f"results written to {json_path}")
-    sys.stdout.flush()
-    broke = any(report.summary().errors for _row, report in done)
-    return EXIT_FAULT if interrupted or broke else EXIT_SUCCESS
+
+
+def _tables_from_json(suite, files: Sequence[str], markdown_path: Path | None, command: str) -> int:
+    """`--all --from-json`: the tables of earlier runs, merged; nothing is run."""
+    from trrg_bt.tools.trials.suite import rows_from_json, suite_markdown
+
+    loaded = []
+    for name in files:
+        try:
+            loaded.append(json.loads(Path(name).read_text()))
+        except (OSError, ValueError) as error:
+            raise UsageError(f"--from-json: cannot read '{name}': {error}") from None
+    try:
+        done, commands = rows_from_json(suite, loaded)
+    except (KeyError, TypeError) as error:
+        raise UsageError(f"--from-json: not the --json of trrg-trials --all ({error})") from None
+    if not done:
+        raise UsageError("--from-json: the files hold no row of this suite")
+    seeds = sorted({r.seed for _row, report in done for r in report.results})
+    hand = _hand_of([report for _row, report in done])
+    text = suite_markdown(suite, done, [*commands, command], seeds, hand)
+    _write_tables(text, markdown_path)
+    return EXIT_SUCCESS
+
+
+def _hand_of(reports: Sequence[TrialsReport]) -> str:
+    """Which simulated hand the runs saved were on, from the builds they record."""
+    builds = [r.hand for report in reports for r in report.results if r.hand]
+    if not any(any(build.get("pivot_zero_error_deg", ())) for build in builds):
+        return "the nominal hand"
+    pokes = any(build.get("pokes") for build in builds)
+    return "the imperfect hand" + (" with its pokes" if pokes else " without pokes")

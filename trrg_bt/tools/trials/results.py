@@ -107,6 +107,18 @@ class TrialsReport:
         }
 
 
+def report_from_json(data: dict[str, Any]) -> TrialsReport:
+    """A report as `TrialsReport.to_json` wrote it (the summary is worked out again)."""
+    return TrialsReport(
+        data["tree"],
+        data["scorer"],
+        data["backend"],
+        [TrialResult(**trial) for trial in data["trials"]],
+        dict(data.get("sets") or {}),
+        data.get("scene"),
+    )
+
+
 class TrialsInterrupted(KeyboardInterrupt):
     """Ctrl-C (or SIGTERM) stopped the trials; `reports` (one per setting; `report` is the
     first) hold the runs that finished and `stopped` counts the runs that were ended in the

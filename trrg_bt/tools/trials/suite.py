@@ -20,10 +20,11 @@ import re
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from trrg_bt.errors import UsageError
 from trrg_bt.runtime.launch import LaunchOptions
-from trrg_bt.tools.trials.results import TrialsReport, TrialsSummary
+from trrg_bt.tools.trials.results import TrialsReport, TrialsSummary, report_from_json
 from trrg_bt.tree.params import param
 from trrg_bt.tree.settings_file import load_settings
 
@@ -269,8 +270,8 @@ def _wanted(claim: SuiteClaim) -> str:
 def suite_markdown(
     suite: Suite,
     done: Sequence[tuple[Row, TrialsReport]],
-    command: str,
-    seeds: range,
+    commands: Sequence[str],
+    seeds: Sequence[int],
     hand: str,
     now: datetime.datetime | None = None,
 ) -> str:
@@ -280,14 +281,16 @@ def suite_markdown(
     lines = [
         "# Results: every task in the simulator",
         "",
-        "Made by one command, on " + now.strftime("%Y-%m-%d %H:%M UTC") + ","
-        f" {platform.machine()} {_cpus()} CPUs, Python {platform.python_version()}:",
+        ("Made by one command" if len(commands) == 1 else "Made by these commands")
+        + ", on "
+        + now.strftime("%Y-%m-%d %H:%M UTC")
+        + f", {platform.machine()} {_cpus()} CPUs, Python {platform.python_version()}:",
         "",
         "```sh",
-        command,
+        *commands,
         "```",
         "",
-        f"Seeds {seeds[0]}-{seeds[-1]} on {hand}. Each run is judged by its tree's scorer from"
+        f"Seeds {seed_ranges(seeds)} on {hand}. Each run is judged by its tree's scorer from"
         " the simulator's ground truth, never by the tree's own outcome; the interval is the"
         " 95 % Wilson score interval, the time to success the median over the successes.",
     ]
@@ -343,6 +346,55 @@ def suite_markdown(
             ]
             lines.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def seed_ranges(seeds: Sequence[int]) -> str:
+    """'0-49, 60-69' for those seeds."""
+    ordered = sorted(set(seeds))
+    spans: list[list[int]] = []
+    for seed in ordered:
+        if spans and seed == spans[-1][1] + 1:
+            spans[-1][1] = seed
+        else:
+            spans.append([seed, seed])
+    return ", ".join(f"{a}-{b}" if a != b else f"{a}" for a, b in spans)
+
+
+def rows_to_json(done: Sequence[tuple[Row, TrialsReport]], command: str) -> dict[str, Any]:
+    """What `--all --json` writes: the command and every row's runs, by its suite keys."""
+    return {
+        "command": command,
+        "rows": [
+            {"task": row.task, "suite_tree": row.tree, "suite_scene": row.scene, **report.to_json()}
+            for row, report in done
+        ],
+    }
+
+
+def rows_from_json(
+    suite: Suite, files: Sequence[dict[str, Any]]
+) -> tuple[list[tuple[Row, TrialsReport]], list[str]]:
+    """The suite's rows from `--all --json` files, the runs of each row merged across the
+    files by seed (a later file's run of a seed replaces an earlier one's); the commands
+    that made them. Rows no file has are left out."""
+    merged: dict[tuple[str, str, str | None], TrialsReport] = {}
+    commands = []
+    for data in files:
+        commands.append(data.get("command", "(a run of trrg-trials --all)"))
+        for item in data["rows"]:
+            key = (item["task"], item["suite_tree"], item["suite_scene"])
+            report = report_from_json(item)
+            if key in merged:
+                by_seed = {r.seed: r for r in merged[key].results}
+                by_seed.update({r.seed: r for r in report.results})
+                report.results = [by_seed[seed] for seed in sorted(by_seed)]
+            merged[key] = report
+    done = [
+        (row, merged[(row.task, row.tree, row.scene)])
+        for row in suite_rows(suite)
+        if (row.task, row.tree, row.scene) in merged
+    ]
+    return done, commands
 
 
 def _cpus() -> int:
