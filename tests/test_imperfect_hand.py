@@ -256,3 +256,35 @@ def test_a_trial_records_the_hand_and_its_pokes(tmp_path):
     assert asdict(trial)["hand"]["pokes"][0]["body"] == "pen"  # as --json writes it
     ideal = run_trial(TrialJob(LaunchOptions(tree=tree, seed=6), "pen_rotate"))
     assert ideal.hand == scene_config("pen", 6, ideal_hand=True, undisturbed=True).build_record()
+
+
+def test_a_run_may_keep_only_some_of_its_builds_errors(capsys, tmp_path):
+    """`--hand-errors`: the seed's drawn errors by name, the others nominal, its pokes kept."""
+    from trrg_bt.drivers.sim.config import BUILD_ERRORS
+    from trrg_bt.tools import cli
+
+    config = scene_config("pen", 4)
+    drawn, nominal = config.hand, config.hand.nominal()
+    kept = config.keeping_errors(["backlash", "grip_zero"])
+    assert kept.hand.backlash_rad == drawn.backlash_rad != nominal.backlash_rad
+    assert kept.hand.grip_zero_error_m == drawn.grip_zero_error_m
+    assert kept.hand.pivot_zero_error_rad == nominal.pivot_zero_error_rad
+    assert kept.pokes == config.pokes
+    assert config.keeping_errors(BUILD_ERRORS).hand == drawn
+    assert config.keeping_errors(()).hand == nominal
+    tree = tmp_path / "pause.yaml"
+    tree.write_text(WAIT_TREE)
+    args = [str(tree), "--seed", "4", "--quiet", "--imperfect-hand", "--no-pokes"]
+    assert cli.run_main([*args, "--hand-errors", "backlash"]) == 0
+    header = capsys.readouterr().out.splitlines()[1]
+    backlash = math.degrees(drawn.backlash_rad)
+    assert header == (
+        "hand A/B: pivot zero +0.00/+0.00 deg, roller radius +0.000/+0.000 mm, roller motion"
+        f" +0.00/+0.00 %, base zero +0.000/+0.000 mm, backlash {backlash:.2f} deg; 0 pokes"
+    )
+    assert cli.run_main([*args, "--hand-errors", "pivot"]) == 2
+    err = capsys.readouterr().err
+    assert "--hand-errors: unknown build error 'pivot' (did you mean 'pivot_zero'?)" in err
+    assert "Traceback" not in err
+    assert cli.run_main([str(tree), "--quiet", "--hand-errors", "backlash"]) == 2
+    assert "give --imperfect-hand" in capsys.readouterr().err

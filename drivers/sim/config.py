@@ -8,9 +8,11 @@ run: the MJCF is generated from it (model.py) and MuJoCo is deterministic.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from trrg_bt.errors import did_you_mean
 from trrg_bt.hal.arm import Pose
 from trrg_bt.hand_model.limits import FINGERS, MAX_GRIP_FORCE_N, MAX_GRIP_POSITION_M
 from trrg_bt.hand_model.roller_geometry import RollerGeometry
@@ -21,6 +23,14 @@ Vector3 = tuple[float, float, float]
 ROLLER_GEAR_RATIO = 331.0  # paper: sized for 68.3 N at a rolling resistance of 0.4
 TOOL_DOWN_RAD: Vector3 = (math.pi, 0.0, 0.0)  # TCP rotation vector with tool z at the table
 NOMINAL_BACKLASH_RAD = math.radians(0.5)  # the ideal hand's gear dead band
+# A build's errors by the name a run keeps them by (`--hand-errors`), and their fields
+BUILD_ERRORS = {
+    "pivot_zero": "pivot_zero_error_rad",
+    "roller_radius": "roller_radius_error_m",
+    "roller_motion": "roller_motion_scale",
+    "grip_zero": "grip_zero_error_m",
+    "backlash": "backlash_rad",
+}
 
 
 @dataclass(frozen=True)
@@ -146,6 +156,19 @@ class HandParams:
             roller_motion_scale=(1.0, 1.0),
             grip_zero_error_m=(0.0, 0.0),
         )
+
+    def keeping(self, errors: Iterable[str]) -> HandParams:
+        """The nominal hand with only the named build errors of this one (`BUILD_ERRORS`):
+        which of a seed's errors breaks a task, found one error at a time."""
+        errors = tuple(errors)
+        unknown = [e for e in errors if e not in BUILD_ERRORS]
+        if unknown:
+            raise ValueError(
+                f"unknown build error '{unknown[0]}'{did_you_mean(unknown[0], BUILD_ERRORS)};"
+                f" the errors are {', '.join(BUILD_ERRORS)}"
+            )
+        kept = {BUILD_ERRORS[e]: getattr(self, BUILD_ERRORS[e]) for e in errors}
+        return replace(self.nominal(), **kept)
 
     def build_record(self) -> dict[str, list[float] | float]:
         """The build's errors in the units people read them in, per finger (A, B)."""
@@ -524,6 +547,10 @@ class SimSceneConfig:
     def ideal_hand(self) -> SimSceneConfig:
         """This scene on the nominal hand: none of the build's drawn errors (exact kinematics)."""
         return replace(self, hand=self.hand.nominal())
+
+    def keeping_errors(self, errors: Iterable[str]) -> SimSceneConfig:
+        """This scene on a hand with only the named errors of its drawn build."""
+        return replace(self, hand=self.hand.keeping(errors))
 
     def undisturbed(self) -> SimSceneConfig:
         """This scene without its pokes."""

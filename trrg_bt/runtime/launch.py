@@ -44,6 +44,7 @@ class LaunchOptions:
     # tuned there; the imperfect hand each seed draws (docs/simulator.md) is asked for.
     ideal_hand: bool = True  # a simulated hand without its build's drawn errors
     undisturbed: bool = True  # a simulated scene without its pushes on the object
+    hand_errors: tuple[str, ...] | None = None  # of the drawn errors, keep only these
 
 
 def catalogue(plugins: Plugins, extra_nodes: Iterable[type] = ()) -> Catalogue:
@@ -77,6 +78,7 @@ def make_backend(
     hardware_file: Path | None = None,
     ideal_hand: bool = True,
     undisturbed: bool = True,
+    hand_errors: tuple[str, ...] | None = None,
     **overrides: Any,
 ) -> Backend:
     """The backend `name` (or the default) set up with `scene` built from `seed`.
@@ -85,7 +87,8 @@ def make_backend(
     or inject faults). A backend of the real world takes no scene (a tree's `scene:` is
     for simulated runs) and reads its devices from `hardware_file`. `ideal_hand` builds
     the scene on the nominal hand and `undisturbed` leaves its pokes out (`scene_variant`);
-    both are the default, and give way to the imperfect hand and its pokes when False.
+    both are the default, and give way to the imperfect hand and its pokes when False;
+    `hand_errors` then keeps only the named errors of the drawn build.
     """
     name = name or default_backend(plugins)
     if name not in plugins.backends:
@@ -104,7 +107,10 @@ def make_backend(
             config = plugins.scenes[scene].build(name, seed)
         except KeyError as error:
             raise UsageError(str(error.args[0])) from None
-        config = scene_variant(config, ideal_hand, undisturbed)
+        try:
+            config = scene_variant(config, ideal_hand, undisturbed, hand_errors)
+        except ValueError as error:
+            raise UsageError(f"--hand-errors: {error}") from None
         if overrides:
             config = dataclasses.replace(config, **overrides)
     elif overrides:
@@ -124,15 +130,20 @@ def make_backend(
     )
 
 
-def scene_variant(config: Any, ideal_hand: bool, undisturbed: bool) -> Any:
-    """A scene's config on the nominal hand and without its pokes, as asked.
+def scene_variant(
+    config: Any, ideal_hand: bool, undisturbed: bool, hand_errors: tuple[str, ...] | None = None
+) -> Any:
+    """A scene's config on the nominal hand (or one with only `hand_errors` of its build's)
+    and without its pokes, as asked.
 
     A simulated backend whose scenes draw a hand's build errors and pushes per seed (the
-    simulator's) gives its configs `ideal_hand()` and `undisturbed()`; a backend whose
-    configs have neither (the mock) has an exact hand and no pokes already.
+    simulator's) gives its configs `ideal_hand()`, `keeping_errors()` and `undisturbed()`;
+    a backend whose configs have none (the mock) has an exact hand and no pokes already.
     """
     if ideal_hand and hasattr(config, "ideal_hand"):
         config = config.ideal_hand()
+    elif hand_errors is not None and hasattr(config, "keeping_errors"):
+        config = config.keeping_errors(hand_errors)
     if undisturbed and hasattr(config, "undisturbed"):
         config = config.undisturbed()
     return config
@@ -254,6 +265,7 @@ def launch(
         options.hardware_file,
         ideal_hand=options.ideal_hand,
         undisturbed=options.undisturbed,
+        hand_errors=options.hand_errors,
     )
     warning = unbounded_run_warning(tree, backend, options)
     if warning is not None and warn is not None:

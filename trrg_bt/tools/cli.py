@@ -185,6 +185,12 @@ def add_launch_flags(
         action="store_true",
         help="with --imperfect-hand: leave out the pushes on the object",
     )
+    parser.add_argument(
+        "--hand-errors",
+        metavar="NAME,...",
+        help="with --imperfect-hand: keep only these of the seed's build errors (pivot_zero,"
+        " roller_radius, roller_motion, grip_zero, backlash), the rest nominal",
+    )
 
 
 def launch_options(args: argparse.Namespace, seed: int) -> LaunchOptions:
@@ -206,7 +212,19 @@ def launch_options(args: argparse.Namespace, seed: int) -> LaunchOptions:
         hardware_file=None if args.hardware is None else _existing_file(args.hardware),
         ideal_hand=not args.imperfect_hand,
         undisturbed=not args.imperfect_hand or args.no_pokes,
+        hand_errors=_hand_errors(args),
     )
+
+
+def _hand_errors(args: argparse.Namespace) -> tuple[str, ...] | None:
+    if args.hand_errors is None:
+        return None
+    if not args.imperfect_hand:
+        raise UsageError("--hand-errors picks errors of the imperfect hand: give --imperfect-hand")
+    names = tuple(name.strip() for name in args.hand_errors.split(",") if name.strip())
+    if not names:
+        raise UsageError("--hand-errors expects one or more names, comma-separated")
+    return names
 
 
 # --- trrg-run ------------------------------------------------------------------------
