@@ -130,7 +130,9 @@ def _section_list(
 ) -> tuple[Any, ...] | None:
     if not located.is_list:
         errors.append(
-            TreeError(located.loc, f"expects a list of sections, got {brief(located.plain())}", path)
+            TreeError(
+                located.loc, f"expects a list of sections, got {brief(located.plain())}", path
+            )
         )
         return None
     sections = tuple(
