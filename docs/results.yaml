@@ -9,7 +9,7 @@ preface: >-
   How each task's failures failed, what the simulator lacks for the paper's open-loop
   failures, the targets and the earlier measurements on the nominal hand:
   [results_notes.md](results_notes.md).
-tuned_on_seeds: [0, 49]   # tune on these; the table gives the others' rate apart
+tuned_on_seeds: [0, 49]   # tune trees on these; the table gives the others' rate apart
 tasks:
   - task: card_pick
     closed_loop: card_pick.yaml
@@ -63,7 +63,7 @@ claims:
     tree: planar_reorient_open_loop.yaml
     rate_at_most: 0.2
     failures_say: dropped
-    note: "on the imperfect hand the base-joint zeros and the gels' errors walk the disc along the grasp axis until it falls (docs/simulator.md)"
+    note: "the simulator has what drops it (the base-joint zeros with the gels' errors walk the disc along the grasp axis) but on most seeds too weakly to drop it within the run (docs/simulator.md)"
   - claim: the sphere screwed along a line at a set pitch
     source: "Changing angle between the rollers enables setting the screw pitch from zero to infinity"
     task: sphere_screw

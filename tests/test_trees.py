@@ -65,7 +65,7 @@ def test_task_tree_runs_on_the_simulator_and_closed_loop_ones_succeed(
     path, sim_calibrated, tmp_path, monkeypatch
 ):
     """Seed 1 of each task on the simulator, judged by the tree's scorer; an open-loop
-    twin need only run (docs/results.md has their rates over 20 seeds). Run from a
+    twin need only run (docs/results.md has their rates). Run from a
     folder of its own: what a tree writes (a scan's files) goes there."""
     monkeypatch.chdir(tmp_path)
     (trial,) = run_trials(path, [1], plugins=PLUGINS).results

@@ -2,7 +2,7 @@
 # fixed time instead of until the shear step says one card is left, and nothing unloads
 # the gels (that gives way to felt shear) before the hand backs out and lifts. The peel
 # time is how long the closed loop peeled in seed 0 (0.7 s); decks differ in how many
-# cards leave the pinch by then, docs/results.md.
+# cards leave the pinch by then, docs/results_notes.md.
 version: 1
 main: card_pick_open_loop
 scene: card_deck

@@ -1,7 +1,7 @@
 # pen_rotate.yaml without touch: the same grasp, lift and spin, with the roller speeds set
 # from the base joints alone and the contact left where it goes. The paper reports the
 # object dropped shortly after starting; the simulated pen is not dropped within the spin
-# but turns slow (its radius known from the base joints alone), docs/results.md.
+# but turns slow (its radius known from the base joints alone), docs/results_notes.md.
 version: 1
 main: pen_rotate_open_loop
 scene: pen

@@ -23,7 +23,7 @@ blackboard:
   centre_gain_1_s: 1.0          # correcting velocity per metre the contacts are off centre
   centre_integral_gain_1_s2: 0.0
   # rigid: the rollers' speed from the no-slip map; touch: the rate held by the rotation
-  # inferred from the contacts' motion (docs/results.md compares the two)
+  # inferred from the contacts' motion (docs/results_notes.md compares the two)
   spin_rotation_from: rigid
 trees:
   planar_reorient:

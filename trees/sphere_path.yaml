@@ -19,12 +19,12 @@ blackboard:
   # [y, z] of frame O from the start: a V across both axes, each arm 26.6 deg off the
   # rollers' axes, out and back. A reversal keeps the pivots (the rollers only turn the
   # other way); the V's point turns them by 53 deg. Paths of many corners (a circle, a
-  # wave) dragged the ball 4-9 mm off as the pivots turned (docs/results.md).
+  # wave) dragged the ball 4-9 mm off as the pivots turned (docs/results_notes.md).
   path_waypoints_m: [[0.005, 0.0025], [0.0, 0.0], [-0.005, 0.0025], [0.0, 0.0]]
   path_speed_m_s: 0.003
   path_pitch_m_per_rad: 0.008
   # rigid: the turn as the no-slip map commands it; touch: held at the command by the
-  # rotation inferred from the contacts' motion (docs/results.md compares the two)
+  # rotation inferred from the contacts' motion (docs/results_notes.md compares the two)
   path_rotation_from: rigid
 trees:
   sphere_path:

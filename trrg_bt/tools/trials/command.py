@@ -402,14 +402,14 @@ def _tables_from_json(suite, files: Sequence[str], markdown_path: Path | None, c
         except (OSError, ValueError) as error:
             raise UsageError(f"--from-json: cannot read '{name}': {error}") from None
     try:
-        done, commands = rows_from_json(suite, loaded)
+        done, commands, made = rows_from_json(suite, loaded)
     except (KeyError, TypeError) as error:
         raise UsageError(f"--from-json: not the --json of trrg-trials --all ({error})") from None
     if not done:
         raise UsageError("--from-json: the files hold no row of this suite")
     seeds = sorted({r.seed for _row, report in done for r in report.results})
     hand = _hand_of([report for _row, report in done])
-    text = suite_markdown(suite, done, [*commands, command], seeds, hand)
+    text = suite_markdown(suite, done, [*commands, command], seeds, hand, made)
     _write_tables(text, markdown_path)
     return EXIT_SUCCESS
 

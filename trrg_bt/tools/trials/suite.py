@@ -273,18 +273,16 @@ def suite_markdown(
     commands: Sequence[str],
     seeds: Sequence[int],
     hand: str,
-    now: datetime.datetime | None = None,
+    made: Sequence[str] = (),
 ) -> str:
-    """docs/results.md: the tasks' rows side by side, then the claims."""
-    now = now or datetime.datetime.now(datetime.timezone.utc)
+    """docs/results.md: the tasks' rows side by side, then the claims. `made` says when
+    and where the runs were made (`made_here()` when empty)."""
     tuned = suite.tuned_on_seeds
     lines = [
         "# Results: every task in the simulator",
         "",
         ("Made by one command" if len(commands) == 1 else "Made by these commands")
-        + ", on "
-        + now.strftime("%Y-%m-%d %H:%M UTC")
-        + f", {platform.machine()} {_cpus()} CPUs, Python {platform.python_version()}:",
+        + f", the runs on {'; '.join(made or [made_here()])}:",
         "",
         "```sh",
         *commands,
@@ -296,8 +294,8 @@ def suite_markdown(
     ]
     if tuned:
         lines.append(
-            f"The trees were tuned on seeds {tuned[0]}-{tuned[1]}: the column 'untuned seeds'"
-            " gives the rate on the others alone."
+            f"Seeds {tuned[0]}-{tuned[1]} are the ones to tune the trees on: the column"
+            " 'untuned seeds' gives the rate on the others alone."
         )
     if suite.preface:
         lines += ["", suite.preface.strip()]
@@ -306,7 +304,7 @@ def suite_markdown(
     lines.append(
         "| task | scene | closed loop | success (95 %) |"
         + untuned_header
-        + " time | failures | open loop | success (95 %) | failures |"
+        + " time to success | failures | open loop | success (95 %) | failures |"
     )
     lines.append("|---" * (9 + (1 if tuned else 0)) + "|")
     by_key = {(row.task, row.tree, row.scene): report for row, report in done}
@@ -360,10 +358,18 @@ def seed_ranges(seeds: Sequence[int]) -> str:
     return ", ".join(f"{a}-{b}" if a != b else f"{a}" for a, b in spans)
 
 
+def made_here() -> str:
+    """When and on what the runs are being made: the date, the machine, Python."""
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return f"{now}, {platform.machine()} {_cpus()} CPUs, Python {platform.python_version()}"
+
+
 def rows_to_json(done: Sequence[tuple[Row, TrialsReport]], command: str) -> dict[str, Any]:
-    """What `--all --json` writes: the command and every row's runs, by its suite keys."""
+    """What `--all --json` writes: the command, when and where, and every row's runs by
+    its suite keys."""
     return {
         "command": command,
+        "made": made_here(),
         "rows": [
             {"task": row.task, "suite_tree": row.tree, "suite_scene": row.scene, **report.to_json()}
             for row, report in done
@@ -373,14 +379,16 @@ def rows_to_json(done: Sequence[tuple[Row, TrialsReport]], command: str) -> dict
 
 def rows_from_json(
     suite: Suite, files: Sequence[dict[str, Any]]
-) -> tuple[list[tuple[Row, TrialsReport]], list[str]]:
+) -> tuple[list[tuple[Row, TrialsReport]], list[str], list[str]]:
     """The suite's rows from `--all --json` files, the runs of each row merged across the
     files by seed (a later file's run of a seed replaces an earlier one's); the commands
-    that made them. Rows no file has are left out."""
+    that made them and when and where. Rows no file has are left out."""
     merged: dict[tuple[str, str, str | None], TrialsReport] = {}
-    commands = []
+    commands, made = [], []
     for data in files:
         commands.append(data.get("command", "(a run of trrg-trials --all)"))
+        if data.get("made") and data["made"] not in made:
+            made.append(data["made"])
         for item in data["rows"]:
             key = (item["task"], item["suite_tree"], item["suite_scene"])
             report = report_from_json(item)
@@ -394,7 +402,7 @@ def rows_from_json(
         for row in suite_rows(suite)
         if (row.task, row.tree, row.scene) in merged
     ]
-    return done, commands
+    return done, commands, made
 
 
 def _cpus() -> int:
