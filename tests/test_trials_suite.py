@@ -171,6 +171,11 @@ def test_a_claim_is_judged_over_all_the_scenes_of_its_tree_and_unmeasured_if_not
     assert blind.reproduced is None and blind.measured == "not run"
 
 
+def test_a_task_named_twice_is_refused():
+    with pytest.raises(ValueError, match="task 'card' is named twice"):
+        Suite(tasks=(SuiteTask("card", "card.yaml"), SuiteTask("card", "other.yaml")))
+
+
 def test_a_claim_about_a_tree_the_task_does_not_have_is_refused():
     with pytest.raises(ValueError, match="not one of task 'card'"):
         Suite(

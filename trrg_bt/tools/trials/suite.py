@@ -94,6 +94,9 @@ class Suite:
         if self.tuned_on_seeds and len(self.tuned_on_seeds) != 2:
             raise ValueError("tuned_on_seeds is [first, last], two seeds")
         names = [t.task for t in self.tasks]
+        twice = sorted({name for name in names if names.count(name) > 1})
+        if twice:
+            raise ValueError(f"task {twice[0]!r} is named twice: a claim could not tell which")
         for claim in self.claims:
             if claim.task not in names:
                 raise ValueError(f"claim {claim.claim!r} names task {claim.task!r}, not in tasks")
