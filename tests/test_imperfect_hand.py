@@ -282,6 +282,13 @@ def test_a_run_may_keep_only_some_of_its_builds_errors(capsys, tmp_path):
         "hand A/B: pivot zero +0.00/+0.00 deg, roller radius +0.000/+0.000 mm, roller motion"
         f" +0.00/+0.00 %, base zero +0.000/+0.000 mm, backlash {backlash:.2f} deg; 0 pokes"
     )
+    assert (
+        cli.run_main(
+            [str(tree), "--seed", "4", "--quiet", "--imperfect-hand", "--hand-errors", "none"]
+        )
+        == 0
+    )
+    assert capsys.readouterr().out.splitlines()[1].endswith("backlash 0.50 deg; 2 pokes")
     assert cli.run_main([*args, "--hand-errors", "pivot"]) == 2
     err = capsys.readouterr().err
     assert "--hand-errors: unknown build error 'pivot' (did you mean 'pivot_zero'?)" in err

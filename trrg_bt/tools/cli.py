@@ -189,7 +189,8 @@ def add_launch_flags(
         "--hand-errors",
         metavar="NAME,...",
         help="with --imperfect-hand: keep only these of the seed's build errors (pivot_zero,"
-        " roller_radius, roller_motion, grip_zero, backlash), the rest nominal",
+        " roller_radius, roller_motion, grip_zero, backlash; none: the nominal hand with the"
+        " seed's pokes), the rest nominal",
     )
 
 
@@ -223,8 +224,8 @@ def _hand_errors(args: argparse.Namespace) -> tuple[str, ...] | None:
         raise UsageError("--hand-errors picks errors of the imperfect hand: give --imperfect-hand")
     names = tuple(name.strip() for name in args.hand_errors.split(",") if name.strip())
     if not names:
-        raise UsageError("--hand-errors expects one or more names, comma-separated")
-    return names
+        raise UsageError("--hand-errors expects one or more names, comma-separated, or none")
+    return () if names == ("none",) else names
 
 
 # --- trrg-run ------------------------------------------------------------------------
