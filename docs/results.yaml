@@ -56,7 +56,7 @@ claims:
     tree: pen_rotate_open_loop.yaml
     rate_at_most: 0.2
     failures_say: dropped
-    note: "the simulated pen creeps less than a real one along the fingers: the twin's failures are a rate off its target (docs/simulator.md)"
+    note: "the simulated pen creeps less than a real one along the fingers: most of the twin's failures are a rate off its target, few a drop (docs/simulator.md)"
   - claim: without feedback the planar objects are dropped shortly after the start
     source: "the grasped objects were dropped shortly after the experiment began"
     task: planar_reorient
