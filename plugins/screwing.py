@@ -72,12 +72,7 @@ class ScrewObject(ObjectMotion):
         def __post_init__(self) -> None:
             if not self.waypoints_m:
                 raise ParamValueError("waypoints_m needs at least one position")
-            if self.pitch_m_per_rad == 0.0:
-                raise ParamValueError(
-                    "pitch_m_per_rad 0 turns without advancing: use set_object_twist to spin"
-                )
-            if self.speed_m_s <= 0.0:
-                raise ParamValueError("speed_m_s must be above 0")
+            check_screw(self.pitch_m_per_rad, self.speed_m_s)
 
     inputs = (HAND_STATE, TACTILE_PORTS["A"], TACTILE_PORTS["B"])
     outputs = (
@@ -189,6 +184,16 @@ class ScrewObject(ObjectMotion):
         return Status.RUNNING
 
 
+def check_screw(pitch_m_per_rad: float, speed_m_s: float) -> None:
+    """What both screws refuse: a pitch that turns without advancing, a path never followed."""
+    if pitch_m_per_rad == 0.0:
+        raise ParamValueError(
+            "pitch_m_per_rad 0 turns without advancing: use set_object_twist to spin"
+        )
+    if speed_m_s <= 0.0:
+        raise ParamValueError("speed_m_s must be above 0")
+
+
 def screw_twist(speed_m_s: float, pitch_m_per_rad: float) -> ObjectTwist:
     """Advance along y at `speed_m_s`, turning about y by 1/pitch per metre."""
     if math.isinf(pitch_m_per_rad):
@@ -262,12 +267,7 @@ class ScrewAlongPath(ScrewObject):
                         "waypoints_m: each point is [y, z] in m (two finite numbers),"
                         f" got {point!r}"
                     )
-            if self.pitch_m_per_rad == 0.0:
-                raise ParamValueError(
-                    "pitch_m_per_rad 0 turns without advancing: use set_object_twist to spin"
-                )
-            if self.speed_m_s <= 0.0:
-                raise ParamValueError("speed_m_s must be above 0")
+            check_screw(self.pitch_m_per_rad, self.speed_m_s)
 
     outputs = (
         Port(
