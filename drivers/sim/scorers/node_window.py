@@ -12,7 +12,8 @@ import math
 
 from py_trees.common import Status
 
-from trrg_bt.runtime.scoring import SampledScorer, Verdict
+from trrg_bt.errors import UsageError
+from trrg_bt.runtime.scoring import SampledScorer, Verdict, ground_truth_of
 
 
 class NodeWindowScorer(SampledScorer):
@@ -66,3 +67,24 @@ def pitch_problem(
     elif turn_rad > tolerance:
         return "turned while sliding"
     return ""
+
+
+def sphere_screw_setup(tree, backend, scorer: str, prefix: str, path_type, form: str = ""):
+    """(path, pitch) for a screw scorer of the 'sphere' scene, read from the tree's
+    blackboard: `<prefix>_waypoints_m` (written as `form` says), `<prefix>_speed_m_s` and
+    `<prefix>_pitch_m_per_rad`; `path_type.through` makes the path."""
+    ground_truth_of(backend, scorer)
+    from trrg_bt.drivers.sim.backend import SimBackend
+
+    if not isinstance(backend, SimBackend) or "sphere" not in backend.scene.object_bodies:
+        raise UsageError(f"scorer '{scorer}' needs the simulator's 'sphere' scene")
+    board = tree.initial_blackboard
+    try:
+        path = path_type.through(board[f"/{prefix}_waypoints_m"], board[f"/{prefix}_speed_m_s"])
+        pitch = float(board[f"/{prefix}_pitch_m_per_rad"])
+    except (KeyError, TypeError, ValueError) as error:
+        raise UsageError(
+            f"scorer '{scorer}' reads the tree's blackboard: it needs '{prefix}_waypoints_m'"
+            f"{form}, '{prefix}_speed_m_s' and '{prefix}_pitch_m_per_rad' ({error})"
+        ) from None
+    return path, pitch

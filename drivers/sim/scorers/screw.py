@@ -17,12 +17,15 @@ import math
 
 import numpy as np
 
-from trrg_bt.drivers.sim.scorers.node_window import NodeWindowScorer, pitch_problem
-from trrg_bt.errors import UsageError
+from trrg_bt.drivers.sim.scorers.node_window import (
+    NodeWindowScorer,
+    pitch_problem,
+    sphere_screw_setup,
+)
 from trrg_bt.hand_model.limits import FINGERS
 from trrg_bt.hand_model.rotations import rotation_matrix, rotation_vector
 from trrg_bt.hand_model.trajectory import WaypointPath
-from trrg_bt.runtime.scoring import Verdict, ground_truth_of
+from trrg_bt.runtime.scoring import Verdict
 
 SCREW_SAMPLE_EVERY_TICKS = 2
 SCREW_MAX_ERROR_M = 0.002
@@ -106,18 +109,5 @@ def held_problem(truth, body: str) -> str:
 
 def sphere_screw_scorer(tree, backend) -> ScrewScorer:
     """The `sphere_screw` scorer; the tree's blackboard gives the path and the pitch."""
-    ground_truth_of(backend, "sphere_screw")
-    from trrg_bt.drivers.sim.backend import SimBackend
-
-    if not isinstance(backend, SimBackend) or "sphere" not in backend.scene.object_bodies:
-        raise UsageError("scorer 'sphere_screw' needs the simulator's 'sphere' scene")
-    board = tree.initial_blackboard
-    try:
-        path = WaypointPath.through(board["/screw_waypoints_m"], board["/screw_speed_m_s"])
-        pitch = float(board["/screw_pitch_m_per_rad"])
-    except (KeyError, TypeError, ValueError) as error:
-        raise UsageError(
-            "scorer 'sphere_screw' reads the tree's blackboard: it needs 'screw_waypoints_m',"
-            f" 'screw_speed_m_s' and 'screw_pitch_m_per_rad' ({error})"
-        ) from None
+    path, pitch = sphere_screw_setup(tree, backend, "sphere_screw", "screw", WaypointPath)
     return ScrewScorer("sphere", path, pitch)

@@ -21,16 +21,19 @@ import math
 
 import numpy as np
 
-from trrg_bt.drivers.sim.scorers.node_window import NodeWindowScorer, pitch_problem
+from trrg_bt.drivers.sim.scorers.node_window import (
+    NodeWindowScorer,
+    pitch_problem,
+    sphere_screw_setup,
+)
 from trrg_bt.drivers.sim.scorers.screw import (
     SCREW_PITCH_TOLERANCE,
     SCREW_SAMPLE_EVERY_TICKS,
     held_problem,
 )
-from trrg_bt.errors import UsageError
 from trrg_bt.hand_model.rotations import rotation_matrix, rotation_vector
 from trrg_bt.hand_model.trajectory import PlanePath
-from trrg_bt.runtime.scoring import Verdict, ground_truth_of
+from trrg_bt.runtime.scoring import Verdict
 
 PATH_MAX_ERROR_M = 0.003  # corners swing the pivots, rolling a little off the way meanwhile
 PATH_END_ERROR_M = 0.0015
@@ -123,18 +126,7 @@ def nearest_on_path(path: PlanePath, point_m: np.ndarray) -> tuple[float, np.nda
 
 def sphere_path_scorer(tree, backend) -> PlanePathScorer:
     """The `sphere_path` scorer; the tree's blackboard gives the path and the pitch."""
-    ground_truth_of(backend, "sphere_path")
-    from trrg_bt.drivers.sim.backend import SimBackend
-
-    if not isinstance(backend, SimBackend) or "sphere" not in backend.scene.object_bodies:
-        raise UsageError("scorer 'sphere_path' needs the simulator's 'sphere' scene")
-    board = tree.initial_blackboard
-    try:
-        path = PlanePath.through(board["/path_waypoints_m"], board["/path_speed_m_s"])
-        pitch = float(board["/path_pitch_m_per_rad"])
-    except (KeyError, TypeError, ValueError) as error:
-        raise UsageError(
-            "scorer 'sphere_path' reads the tree's blackboard: it needs 'path_waypoints_m'"
-            f" ([[y, z], ...] m), 'path_speed_m_s' and 'path_pitch_m_per_rad' ({error})"
-        ) from None
+    path, pitch = sphere_screw_setup(
+        tree, backend, "sphere_path", "path", PlanePath, " ([[y, z], ...] m)"
+    )
     return PlanePathScorer("sphere", path, pitch)
