@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from py_trees.common import Status
 
 from trrg_bt.hal.hand import FingerState
-from trrg_bt.hand_model.limits import MAX_GRIP_FORCE_N, MAX_GRIP_POSITION_M
+from trrg_bt.hand_model.limits import GRIP_PAST_MIDPLANE_M, MAX_GRIP_FORCE_N, MAX_GRIP_POSITION_M
 from trrg_bt.plugins.base import (
     FINGER_CHOICES,
     HAND_STATE,
@@ -26,6 +26,7 @@ from trrg_bt.tree.params import ParamValueError, param
 MAX_WIDTH_M = 2 * MAX_GRIP_POSITION_M
 TOUCH_FORCE_N = 0.5  # a finger measuring less presses on nothing
 FULLY_CLOSED_M = 0.0005  # a finger this close to the mid-plane has closed on nothing
+CLOSED_EMPTY_S = 0.1  # ... if it still presses nothing this much later
 
 
 def _mm(position_m: float) -> str:
@@ -73,9 +74,11 @@ class Grasp(TimedAction):
     def start(self) -> None:
         assert self.ctx is not None
         p = self.params
-        # Force mode aims at the mid-plane: the base joint's current limit stops it at the object.
-        target_m = 0.0 if p.width_m is None else p.width_m / 2
+        # Force mode aims past the mid-plane, so that the base joint's current limit, not its
+        # position, stops it at the object, however thin and however far off its zero.
+        target_m = -GRIP_PAST_MIDPLANE_M if p.width_m is None else p.width_m / 2
         state = hand_state(self)
+        self._closed_since_s: float | None = None
         for name, finger in self.ctx.hand.fingers.items():
             finger.command_grip(target_m, p.force_n)
             finger.command_roller_angle(state.fingers[name].roller_angle_rad)  # locked
@@ -90,16 +93,26 @@ class Grasp(TimedAction):
             problems = [problem for problem in problems if problem]
         if not problems:
             return self.reached(self._established(fingers))
-        if p.width_m is None and all(
-            f.grip_position_m <= FULLY_CLOSED_M and f.grip_force_n < TOUCH_FORCE_N
-            for f in fingers.values()
-        ):
+        if p.width_m is None and self._closed_on_nothing(fingers):
             self.feedback_message = "both fingers closed fully without touching anything"
             return Status.FAILURE
         problem = "; ".join(problems)
         return self.not_yet(
             p.timeout_s, f"closing: {problem}", f"{problem} after {p.timeout_s:g} s"
         )
+
+    def _closed_on_nothing(self, fingers: dict[str, FingerState]) -> bool:
+        """Both fingers at the mid-plane pressing nothing, and still so CLOSED_EMPTY_S later
+        (a sheet thinner than FULLY_CLOSED_M is touched there before its force rises)."""
+        if not all(
+            f.grip_position_m <= FULLY_CLOSED_M and f.grip_force_n < TOUCH_FORCE_N
+            for f in fingers.values()
+        ):
+            self._closed_since_s = None
+            return False
+        if self._closed_since_s is None:
+            self._closed_since_s = self.elapsed_s()
+        return self.elapsed_s() - self._closed_since_s >= CLOSED_EMPTY_S
 
     def _force_problems(self, fingers: dict[str, FingerState]) -> list[str]:
         """Why the fingers are not yet pressing with force_n; empty once they all are."""

@@ -295,3 +295,27 @@ def test_a_run_may_keep_only_some_of_its_builds_errors(capsys, tmp_path):
     assert "Traceback" not in err
     assert cli.run_main([str(tree), "--quiet", "--hand-errors", "backlash"]) == 2
     assert "give --imperfect-hand" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("zero_error_m", [0.0, 0.0005])
+def test_a_grasp_squeezes_a_thin_card_at_its_force_whatever_a_fingers_zero(zero_error_m):
+    """Finger B reads its mid-plane half a millimetre out: aimed at the mid-plane, it would
+    stop there, short of the 0.76 mm card; the grasp aims past it, so both fingers press
+    with the force asked for."""
+    from trrg_bt.plugins.grip import Grasp
+    from trrg_bt.testing import run_behaviour
+
+    hand = _hand_with(grip_zero_error_m=(0.0, zero_error_m))
+    backend = make_sim("credit_card", 0, ideal_hand=True, hand=hand)
+    try:
+        result, _ = run_behaviour(Grasp("grasp", params={"force_n": 4.0}), backend)
+        assert result.outcome == "success", result.message
+        tick(backend, 0.5)  # the grip stays latched: let the impact die down
+        truth = backend.ground_truth()
+        for name in FINGERS:
+            pressing_n = sum(
+                c.normal_force_n for c in truth.contacts_between("credit_card*", f"{name}_roller")
+            )
+            assert pressing_n > 0.8 * 4.0  # aimed at the mid-plane: under 0.7 N, or none
+    finally:
+        backend.close()

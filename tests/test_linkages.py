@@ -6,6 +6,7 @@ import math
 
 import pytest
 
+from trrg_bt.hand_model.limits import GRIP_PAST_MIDPLANE_M
 from trrg_bt.hand_model.linkages import BaseLinkage, PivotLinkage, RollerGearTrain
 
 BASE = BaseLinkage()  # a 60 mm input link, closed at the mid-plane
@@ -27,6 +28,17 @@ def test_a_position_out_of_reach_is_refused_with_the_reach():
         BASE.link_angle_rad(0.080)
     with pytest.raises(ValueError, match="out of the base linkage's reach"):
         BaseLinkage(closed_position_m=0.005).link_angle_rad(0.0)
+
+
+def test_a_servo_goal_may_aim_past_full_close_but_not_beyond_the_stop():
+    assert BASE.goal_link_angle_rad(0.030) == pytest.approx(math.radians(30))
+    assert BASE.goal_link_angle_rad(0.080) == pytest.approx(math.pi / 2)  # the link's stop
+    past = BASE.goal_link_angle_rad(-0.001)  # a squeeze aimed 1 mm past the mid-plane
+    assert past < 0.0 and BASE.position_m(past) == pytest.approx(-0.001)
+    farthest = BASE.position_m(BASE.goal_link_angle_rad(-0.050))
+    assert farthest == pytest.approx(-GRIP_PAST_MIDPLANE_M)
+    offset = BaseLinkage(closed_position_m=0.005)
+    assert offset.position_m(offset.goal_link_angle_rad(0.0)) == pytest.approx(0.003)
 
 
 def test_the_stall_torque_gives_the_papers_68_3_n_at_full_close():

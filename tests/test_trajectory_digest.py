@@ -17,17 +17,18 @@ TREES = Path(__file__).parents[1] / "trees"
 SEEDS = range(2)
 
 # tree -> seed -> (outcome, ticks, digest of qpos and qvel rounded to 1e-7 at every tick);
-# recorded again on 2026-12-24 after that day's calibration presses (spread over more of
-# the gel, a missed press pressed again) and the pen's felt axis mended: same outcomes and
-# ticks as before, on the nominal hand without pokes
+# recorded again on 2026-12-24 when a force grasp came to aim past the mid-plane (the
+# fingers brake later as they close, and a single card is pinched at the force asked
+# for): the same outcomes, card_pick seed 0 in 406 ticks instead of 413, the pen 942
+# instead of 943; on the nominal hand without pokes
 RECORDED = {
     "card_pick": {
-        0: ("success", 413, "60ecb492cf64cbf9"),
-        1: ("success", 423, "770b7c29e97c12fe"),
+        0: ("success", 406, "439bd2abe11dc12d"),
+        1: ("success", 423, "7470a68b831e9d11"),
     },
     "pen_rotate": {
-        0: ("success", 943, "1329f918e1e622e5"),
-        1: ("success", 943, "7ea28d7241dab28c"),
+        0: ("success", 942, "87405696fc0da050"),
+        1: ("success", 942, "113d78bd092d6266"),
     },
 }
 

@@ -118,11 +118,7 @@ class HardwareHand(Hand):
         goals, targets = {}, {}
         for finger, wanted in command.fingers.items():
             joint = self.joints[finger]
-            position_m = min(
-                max(wanted.grip_position_m, self.linkage.closed_position_m),
-                self.linkage.max_position_m,
-            )
-            link_rad = self.linkage.link_angle_rad(position_m)
+            link_rad = self.linkage.goal_link_angle_rad(wanted.grip_position_m)
             current_a = self.linkage.current_a(
                 wanted.grip_force_limit_n, self._link_angles_rad[finger]
             )

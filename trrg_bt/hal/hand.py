@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 
 from trrg_bt.hand_model.limits import (
     FINGERS,
+    GRIP_PAST_MIDPLANE_M,
     MAX_GRIP_FORCE_N,
     MAX_GRIP_POSITION_M,
     PIVOT_LIMIT_RAD,
@@ -73,7 +74,7 @@ class Finger:
 
     def command_grip(self, position_m: float, force_limit_n: float) -> None:
         """Move the base joint towards `position_m`, never pushing harder than the limit."""
-        _check_range("grip position_m", position_m, 0.0, MAX_GRIP_POSITION_M)
+        _check_range("grip position_m", position_m, -GRIP_PAST_MIDPLANE_M, MAX_GRIP_POSITION_M)
         _check_range("grip force_limit_n", force_limit_n, 0.0, MAX_GRIP_FORCE_N)
         self._update(grip_position_m=position_m, grip_force_limit_n=force_limit_n)
 

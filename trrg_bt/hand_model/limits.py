@@ -12,6 +12,10 @@ FINGERS = ("A", "B")
 PIVOT_LIMIT_RAD = math.pi / 2
 MAX_GRIP_FORCE_N = 68.3
 MAX_GRIP_POSITION_M = 0.080  # each roller up to 80 mm from the hand's mid-plane (160 mm opening)
+# A grip may aim this far past the mid-plane: a finger's zero is off by tenths of a millimetre
+# on a built hand, so a force-limited squeeze aimed at the mid-plane could stop short, by
+# position, on a sheet thinner than that; aimed past it, the force limit stops it.
+GRIP_PAST_MIDPLANE_M = 0.002
 MAX_ROLLER_SPEED_RAD_S = 10.0  # about 95 rpm, 0.2 m/s at the 20 mm roller surface
 
 # UR5e limits for the TCP with the hand attached (kept below the controller's maxima).

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from trrg_bt.hand_model.limits import PIVOT_LIMIT_RAD
+from trrg_bt.hand_model.limits import GRIP_PAST_MIDPLANE_M, PIVOT_LIMIT_RAD
 
 ROLLER_GEAR_RATIO = 331.0  # paper: motor turns per roller turn
 XM430_STALL_TORQUE_N_M = 4.1  # at 12 V (ROBOTIS e-Manual)
@@ -70,6 +70,16 @@ class BaseLinkage:
                 f" [{self.closed_position_m * 1000:.1f}, {self.max_position_m * 1000:.1f}] mm"
             )
         return math.asin(min(max(reach, 0.0), 1.0))
+
+    def goal_link_angle_rad(self, position_m: float) -> float:
+        """The link angle a servo goal for grip `position_m` is set to: within reach, as
+        `link_angle_rad` (beyond it, the stop); short of full close, as far past it (up to
+        GRIP_PAST_MIDPLANE_M), so that a squeeze aimed past the mid-plane ends at the
+        current limit, not short of a thin object."""
+        past_m = self.closed_position_m - position_m
+        if past_m <= 0.0:
+            return self.link_angle_rad(min(position_m, self.max_position_m))
+        return -math.asin(min(past_m, GRIP_PAST_MIDPLANE_M) / self.input_link_m)
 
     def torque_n_m(self, force_n: float, link_angle_rad: float) -> float:
         """The servo torque that presses the roller on an object with `force_n`."""

@@ -56,6 +56,7 @@ from trrg_bt.hal.arm import Pose
 from trrg_bt.hal.hand import FingerCommand, FingerState, HandCommand
 from trrg_bt.hand_model.limits import (
     FINGERS,
+    GRIP_PAST_MIDPLANE_M,
     MAX_GRIP_FORCE_N,
     MAX_ROLLER_SPEED_RAD_S,
     PIVOT_LIMIT_RAD,
@@ -325,7 +326,9 @@ class SimWorld:
             return now.grip_position_m, 0.0  # limp: the motor exerts nothing
         joint, linkage = self.joints[finger], self.linkage
         link_rad = joint.opening_sign * (drive.goal_position_rad - joint.closed_rad)
-        goal_m = linkage.position_m(min(max(link_rad, 0.0), linkage.max_link_angle_rad))
+        past_close_m = linkage.closed_position_m - GRIP_PAST_MIDPLANE_M
+        least_rad = linkage.goal_link_angle_rad(past_close_m)  # a goal past full close
+        goal_m = linkage.position_m(min(max(link_rad, least_rad), linkage.max_link_angle_rad))
         push_a = drive.current_limit_a
         if drive.operating_mode == _CURRENT_BASED_POSITION:
             push_a = min(abs(drive.goal_current_a), drive.current_limit_a)

@@ -23,6 +23,7 @@ from trrg_bt.drivers.sim.physics.model import FingerIds
 from trrg_bt.hal.hand import FingerCommand, HandCommand
 from trrg_bt.hand_model.limits import (
     FINGERS,
+    GRIP_PAST_MIDPLANE_M,
     MAX_GRIP_FORCE_N,
     MAX_GRIP_POSITION_M,
     PIVOT_LIMIT_RAD,
@@ -193,7 +194,7 @@ def _trapezoid(
 
 
 def _grip_target(cmd: FingerCommand) -> float:
-    return min(max(cmd.grip_position_m, 0.0), MAX_GRIP_POSITION_M)
+    return min(max(cmd.grip_position_m, -GRIP_PAST_MIDPLANE_M), MAX_GRIP_POSITION_M)
 
 
 def _force_limit(cmd: FingerCommand) -> float:
