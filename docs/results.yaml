@@ -2,7 +2,7 @@
 # tree with its open-loop twins on the same scenes and seeds, then the paper's claims,
 # each judged from the figures of one tree (pooled over its scenes).
 #
-#   trrg-trials --all --seeds 100 --workers 2 --imperfect-hand --markdown docs/results.md
+#   trrg-trials --all --seeds 100 --workers 2 --markdown docs/results.md
 version: 1
 trees_folder: ../trees    # the tree files below are in it
 preface: >-

@@ -185,14 +185,14 @@ def test_the_nominal_hand_shares_one_roller_mesh():
     assert len(meshes) == 1
 
 
-def test_launch_asks_for_the_ideal_hand_and_records_the_build():
+def test_launch_builds_the_drawn_hand_unless_asked_and_records_the_build():
     from trrg_bt.hooks.manager import load_plugins
     from trrg_bt.runtime.launch import hand_build, make_backend
     from trrg_bt.tools.trials.results import format_hand_build
 
     plugins = load_plugins()
-    drawn = make_backend(plugins, "sim", "pen", 4, 100.0, ideal_hand=False, undisturbed=False)
-    ideal = make_backend(plugins, "sim", "pen", 4, 100.0)
+    drawn = make_backend(plugins, "sim", "pen", 4, 100.0)
+    ideal = make_backend(plugins, "sim", "pen", 4, 100.0, ideal_hand=True, undisturbed=True)
     assert drawn.config.hand != drawn.config.hand.nominal()
     assert ideal.config.hand == ideal.config.hand.nominal() and ideal.config.pokes == ()
     build = hand_build(drawn)
@@ -204,8 +204,10 @@ def test_launch_asks_for_the_ideal_hand_and_records_the_build():
     assert line.startswith("hand A/B: pivot zero ") and line.endswith("; 2 pokes")
     assert len(line) < 160
     assert hand_build(make_backend(plugins, "mock", "pen", 4, 100.0)) is None
-    with pytest.raises(UsageError, match="--imperfect-hand"):
-        make_backend(plugins, "hardware", None, 0, 100.0, ideal_hand=False)
+    with pytest.raises(UsageError, match="--ideal-hand is for a simulated hand"):
+        make_backend(plugins, "hardware", None, 0, 100.0, ideal_hand=True)
+    with pytest.raises(UsageError, match="--hand-errors is for a simulated hand"):
+        make_backend(plugins, "hardware", None, 0, 100.0, hand_errors=("backlash",))
     for backend in (drawn, ideal):
         backend.close()
 
@@ -224,10 +226,10 @@ def test_trrg_run_prints_the_hand_it_built_under_its_header(capsys, tmp_path):
 
     tree = tmp_path / "pause.yaml"
     tree.write_text(WAIT_TREE)
-    assert cli.run_main([str(tree), "--seed", "4", "--quiet", "--imperfect-hand"]) == 0
+    assert cli.run_main([str(tree), "--seed", "4", "--quiet"]) == 0
     drawn = capsys.readouterr().out.splitlines()
     assert drawn[1].startswith("hand A/B: pivot zero ") and drawn[1].endswith("; 2 pokes")
-    assert cli.run_main([str(tree), "--seed", "4", "--quiet"]) == 0
+    assert cli.run_main([str(tree), "--seed", "4", "--quiet", "--ideal-hand"]) == 0
     ideal = capsys.readouterr().out.splitlines()[1]
     assert ideal == (
         "hand A/B: pivot zero +0.00/+0.00 deg, roller radius +0.000/+0.000 mm, roller motion"
@@ -247,14 +249,11 @@ def test_a_trial_records_the_hand_and_its_pokes(tmp_path):
             "trees:", "blackboard:\n  spin_rad_s: [0.0, 6.0, 0.0]\n  spin_duration_s: 1.0\ntrees:"
         )
     )
-    trial = run_trial(
-        TrialJob(
-            LaunchOptions(tree=tree, seed=6, ideal_hand=False, undisturbed=False), "pen_rotate"
-        )
-    )
+    trial = run_trial(TrialJob(LaunchOptions(tree=tree, seed=6), "pen_rotate"))
     assert trial.hand == scene_config("pen", 6).build_record()
     assert asdict(trial)["hand"]["pokes"][0]["body"] == "pen"  # as --json writes it
-    ideal = run_trial(TrialJob(LaunchOptions(tree=tree, seed=6), "pen_rotate"))
+    nominal = LaunchOptions(tree=tree, seed=6, ideal_hand=True, undisturbed=True)
+    ideal = run_trial(TrialJob(nominal, "pen_rotate"))
     assert ideal.hand == scene_config("pen", 6, ideal_hand=True, undisturbed=True).build_record()
 
 
@@ -274,7 +273,7 @@ def test_a_run_may_keep_only_some_of_its_builds_errors(capsys, tmp_path):
     assert config.keeping_errors(()).hand == nominal
     tree = tmp_path / "pause.yaml"
     tree.write_text(WAIT_TREE)
-    args = [str(tree), "--seed", "4", "--quiet", "--imperfect-hand", "--no-pokes"]
+    args = [str(tree), "--seed", "4", "--quiet", "--no-pokes"]
     assert cli.run_main([*args, "--hand-errors", "backlash"]) == 0
     header = capsys.readouterr().out.splitlines()[1]
     backlash = math.degrees(drawn.backlash_rad)
@@ -282,19 +281,14 @@ def test_a_run_may_keep_only_some_of_its_builds_errors(capsys, tmp_path):
         "hand A/B: pivot zero +0.00/+0.00 deg, roller radius +0.000/+0.000 mm, roller motion"
         f" +0.00/+0.00 %, base zero +0.000/+0.000 mm, backlash {backlash:.2f} deg; 0 pokes"
     )
-    assert (
-        cli.run_main(
-            [str(tree), "--seed", "4", "--quiet", "--imperfect-hand", "--hand-errors", "none"]
-        )
-        == 0
-    )
+    assert cli.run_main([str(tree), "--seed", "4", "--quiet", "--hand-errors", "none"]) == 0
     assert capsys.readouterr().out.splitlines()[1].endswith("backlash 0.50 deg; 2 pokes")
     assert cli.run_main([*args, "--hand-errors", "pivot"]) == 2
     err = capsys.readouterr().err
     assert "--hand-errors: unknown build error 'pivot' (did you mean 'pivot_zero'?)" in err
     assert "Traceback" not in err
-    assert cli.run_main([str(tree), "--quiet", "--hand-errors", "backlash"]) == 2
-    assert "give --imperfect-hand" in capsys.readouterr().err
+    assert cli.run_main([str(tree), "--quiet", "--ideal-hand", "--hand-errors", "backlash"]) == 2
+    assert "--ideal-hand has none" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("zero_error_m", [0.0, 0.0005])

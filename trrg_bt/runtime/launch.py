@@ -40,10 +40,11 @@ class LaunchOptions:
     sets: Mapping[str, Any] = field(default_factory=dict)
     hardware_file: Path | None = None
     tick_budget_s: float | None = None  # RunConfig.tick_budget_s
-    # A simulated run is on the nominal hand, without pushes, unless asked: the trees are
-    # tuned there; the imperfect hand each seed draws (docs/simulator.md) is asked for.
-    ideal_hand: bool = True  # a simulated hand without its build's drawn errors
-    undisturbed: bool = True  # a simulated scene without its pushes on the object
+    # A simulated run is on the imperfect hand its seed draws, with the scene's pushes on
+    # the object (docs/simulator.md): the trees are tuned there; the nominal hand, exact
+    # kinematics, is asked for.
+    ideal_hand: bool = False  # a simulated hand without its build's drawn errors
+    undisturbed: bool = False  # a simulated scene without its pushes on the object
     hand_errors: tuple[str, ...] | None = None  # of the drawn errors, keep only these
 
 
@@ -76,8 +77,8 @@ def make_backend(
     seed: int,
     rate_hz: float,
     hardware_file: Path | None = None,
-    ideal_hand: bool = True,
-    undisturbed: bool = True,
+    ideal_hand: bool = False,
+    undisturbed: bool = False,
     hand_errors: tuple[str, ...] | None = None,
     **overrides: Any,
 ) -> Backend:
@@ -85,10 +86,10 @@ def make_backend(
 
     `overrides` replace fields of the scene's config (tests use this to script signals
     or inject faults). A backend of the real world takes no scene (a tree's `scene:` is
-    for simulated runs) and reads its devices from `hardware_file`. `ideal_hand` builds
-    the scene on the nominal hand and `undisturbed` leaves its pokes out (`scene_variant`);
-    both are the default, and give way to the imperfect hand and its pokes when False;
-    `hand_errors` then keeps only the named errors of the drawn build.
+    for simulated runs) and reads its devices from `hardware_file`. A simulated scene has
+    the imperfect hand its seed draws and its pokes; `ideal_hand` builds it on the nominal
+    hand and `undisturbed` leaves its pokes out (`scene_variant`); `hand_errors` keeps only
+    the named errors of the drawn build.
     """
     name = name or default_backend(plugins)
     if name not in plugins.backends:
@@ -115,10 +116,9 @@ def make_backend(
             config = dataclasses.replace(config, **overrides)
     elif overrides:
         raise ValueError("config overrides need a scene to override")
-    elif not ideal_hand:
-        raise UsageError(
-            f"--imperfect-hand is for a simulated hand; backend '{name}' is a real one"
-        )
+    elif ideal_hand or hand_errors is not None:
+        flag = "--ideal-hand" if ideal_hand else "--hand-errors"
+        raise UsageError(f"{flag} is for a simulated hand; backend '{name}' is a real one")
     return backend_cls(
         BackendOptions(
             seed=seed,

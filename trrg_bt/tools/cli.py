@@ -175,20 +175,21 @@ def add_launch_flags(
         help="set a blackboard value (repeatable)",
     )
     parser.add_argument(
-        "--imperfect-hand",
+        "--ideal-hand",
         action="store_true",
-        help="simulated: the hand with the build errors each seed draws, and the pushes on"
-        " the object the pen and planar scenes draw (default: the nominal hand, no pushes)",
+        help="simulated: the nominal hand, exact kinematics, and no pushes on the object"
+        " (default: the hand with the build errors each seed draws, and the pushes the pen"
+        " and planar scenes draw)",
     )
     parser.add_argument(
         "--no-pokes",
         action="store_true",
-        help="with --imperfect-hand: leave out the pushes on the object",
+        help="simulated: leave out the pushes on the object",
     )
     parser.add_argument(
         "--hand-errors",
         metavar="NAME,...",
-        help="with --imperfect-hand: keep only these of the seed's build errors (pivot_zero,"
+        help="simulated: keep only these of the seed's build errors (pivot_zero,"
         " roller_radius, roller_motion, grip_zero, backlash; none: the nominal hand with the"
         " seed's pokes), the rest nominal",
     )
@@ -211,8 +212,8 @@ def launch_options(args: argparse.Namespace, seed: int) -> LaunchOptions:
         timeout_s=args.timeout_s,
         sets=parse_set(args.set),
         hardware_file=None if args.hardware is None else _existing_file(args.hardware),
-        ideal_hand=not args.imperfect_hand,
-        undisturbed=not args.imperfect_hand or args.no_pokes,
+        ideal_hand=args.ideal_hand,
+        undisturbed=args.ideal_hand or args.no_pokes,
         hand_errors=_hand_errors(args),
     )
 
@@ -220,8 +221,8 @@ def launch_options(args: argparse.Namespace, seed: int) -> LaunchOptions:
 def _hand_errors(args: argparse.Namespace) -> tuple[str, ...] | None:
     if args.hand_errors is None:
         return None
-    if not args.imperfect_hand:
-        raise UsageError("--hand-errors picks errors of the imperfect hand: give --imperfect-hand")
+    if args.ideal_hand:
+        raise UsageError("--hand-errors picks errors of the imperfect hand; --ideal-hand has none")
     names = tuple(name.strip() for name in args.hand_errors.split(",") if name.strip())
     if not names:
         raise UsageError("--hand-errors expects one or more names, comma-separated, or none")
