@@ -48,8 +48,9 @@ def test_plugin_registers_the_backend_and_adds_sim_builders_to_shared_scenes(sim
 def test_make_backend_builds_a_started_sim_from_a_scene_and_seed(sim_plugins):
     backend = make_backend(sim_plugins, "card_deck", seed=5, backend="sim")
     assert isinstance(backend, SimBackend) and backend.started
-    # a run's default: the scene on the nominal hand, without pokes
-    assert backend.config == scene_config("card_deck", 5, ideal_hand=True, undisturbed=True)
+    # a run's default: the scene on the hand its seed draws, with its pokes
+    assert backend.config == scene_config("card_deck", 5)
+    assert backend.config.hand != backend.config.hand.nominal()
     assert backend.devices.cameras == {}
 
 

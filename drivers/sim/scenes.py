@@ -78,8 +78,12 @@ SPHERE_FRICTION_RANGE = (0.4, 0.8)
 SPHERE_START_GAP_M = 0.01
 
 # prism
-PRISM_HALF_X_RANGE_M = (0.015, 0.025)  # along the grasp axis
-PRISM_HALF_Y_RANGE_M = (0.020, 0.035)
+PRISM_HALF_X_RANGE_M = (0.017, 0.023)  # along the grasp axis
+# its half-width across the fingers, as a multiple of half x: rolled between rigid rollers,
+# a face carries the prism past its corner only while the face's half-length is under
+# mu times the prism's half-width (the normal force's lever about the axis against
+# friction's); a longer face wedges at about 30 deg (docs/experiments.md)
+PRISM_ASPECT_RANGE = (1.0, 1.15)
 PRISM_HALF_Z_RANGE_M = (0.030, 0.050)
 PRISM_MASS_RANGE_KG = (0.05, 0.15)
 PRISM_FRICTION_RANGE = (0.4, 0.8)
@@ -261,9 +265,10 @@ def build_sphere(rng: np.random.Generator) -> SimSceneConfig:
 def build_prism(rng: np.random.Generator) -> SimSceneConfig:
     """A rectangular prism standing on the table, the rollers around its mid-height."""
     base = _task_common(rng)
+    half_x_m = uniform(rng, PRISM_HALF_X_RANGE_M)
     half = (
-        uniform(rng, PRISM_HALF_X_RANGE_M),
-        uniform(rng, PRISM_HALF_Y_RANGE_M),
+        half_x_m,
+        half_x_m * uniform(rng, PRISM_ASPECT_RANGE),
         uniform(rng, PRISM_HALF_Z_RANGE_M),
     )
     prism = PrismConfig(

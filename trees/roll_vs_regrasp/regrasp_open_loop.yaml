@@ -9,7 +9,7 @@ scorer: prism_turn
 description: turn the prism about its vertical axis by gripping, turning the wrist and letting go, without touch
 blackboard:
   grip_force_n: 5.0
-  pivot_rad: 1.57               # roller axes vertical, as in the rolling conditions
+  pivot_rad: 1.53               # roller axes vertical (to the pivots' homing errors), as in the rolling conditions
   wrist_turn_rad: 0.3           # per regrasp, the paper's figure
   wrist_reset_rad: -0.3         # the open hand turns back to where it started
   wrist_speed_rad_s: 0.5

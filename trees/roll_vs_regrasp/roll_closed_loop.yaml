@@ -9,7 +9,7 @@ scorer: prism_turn
 description: turn the prism about its vertical axis by rolling, the rolling speeds centring the felt contact
 blackboard:
   grip_force_n: 5.0
-  pivot_rad: 1.57               # roller axes vertical
+  pivot_rad: 1.53               # roller axes vertical to within the pivots' homing errors (2 deg): 1.57 would stop a pivot whose zero is off towards it at its 90 deg stop
   turn_rad_s: [0.0, 0.0, 1.0]   # about frame O's z: the vertical
   turn_duration_s: 6.0          # 0.95 revolutions if nothing slips; trrg-experiment runs longer
   centre_gain_1_s: 4.0          # rolling speed across the fingers per metre off centre

@@ -89,7 +89,9 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
         print(
             f"interrupted: {len(done)} of {len(suite_rows(suite))} rows done; the tables of those"
         )
-    text = suite_markdown(suite, done, [command], seeds, hand_text(base))
+    text = suite_markdown(
+        suite, done, [command], seeds, hand_text(base, [report for _row, report in done])
+    )
     _write_tables(text, markdown_path)
     if json_path is not None:
         json_path.write_text(json.dumps(rows_to_json(done, command), indent=2) + "\n")
@@ -99,12 +101,11 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
     return EXIT_FAULT if interrupted or broke else EXIT_SUCCESS
 
 
-def hand_text(options) -> str:
-    """Which simulated hand the runs were on, for the tables' header."""
-    if options.ideal_hand:
-        return "the nominal hand"
-    hand = "the imperfect hand" + (" without pokes" if options.undisturbed else " with its pokes")
-    if options.hand_errors is not None:
+def hand_text(options, reports: Sequence[TrialsReport]) -> str:
+    """Which simulated hand the runs were on, for the tables' header: from the builds the
+    runs recorded (none on a backend with an exact hand), and the errors kept."""
+    hand = _hand_of(reports)
+    if options.hand_errors is not None and hand != "the nominal hand":
         hand += f", of its build errors only {', '.join(options.hand_errors) or 'none'}"
     return hand
 
