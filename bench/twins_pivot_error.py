@@ -47,10 +47,12 @@ SCENE_OF_TASK = {"planar": "planar_ellipse", "pen": "pen", "cable": "cable"}
 
 
 class PivotsOff:
-    """A plugin adding `<scene>_pivots_off`: the scene on a hand with its pivots erred."""
+    """A plugin adding `<scene>_nominal` (the scene on the nominal hand, without pokes) and
+    `<scene>_pivots_off` (the same with its pivots erred)."""
 
     def __init__(self, scene: str, error_rad: tuple[float, float]):
         self.scene_name = f"{scene}_pivots_off"
+        self.nominal_name = f"{scene}_nominal"
         self._scene = scene
         self._error_rad = error_rad
 
@@ -58,13 +60,19 @@ class PivotsOff:
     def trrg_register_scenes(self, scenes):
         build = getattr(sim_scenes, f"build_{self._scene}")
 
+        def nominal(rng):  # the seed's objects on the nominal hand, without pokes
+            return build(rng).ideal_hand().undisturbed()
+
         def erred(rng):
-            config = build(rng)
+            config = nominal(rng)
             hand = dataclasses.replace(config.hand, pivot_zero_error_rad=self._error_rad)
             return dataclasses.replace(config, hand=hand)
 
-        doc = f"{SCENE_DOCS[self._scene]} (pivots off by {_degrees(self._error_rad)})"
-        scenes.add(self.scene_name, Scene(self.scene_name, doc, {"sim": erred}))
+        doc = SCENE_DOCS[self._scene]
+        nominal_doc = f"{doc} (nominal hand)"
+        scenes.add(self.nominal_name, Scene(self.nominal_name, nominal_doc, {"sim": nominal}))
+        erred_doc = f"{doc} (pivots off by {_degrees(self._error_rad)})"
+        scenes.add(self.scene_name, Scene(self.scene_name, erred_doc, {"sim": erred}))
 
 
 def _failure_kinds(report) -> str:
@@ -101,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         for tree in TREES[args.task]:
             reports = [
                 run_trials(ROOT / tree, seeds, plugins=plugins, scene=on_scene)
-                for on_scene in (scene, variant.scene_name)
+                for on_scene in (variant.nominal_name, variant.scene_name)
             ]
             ideal, erred = (r.summary().successes for r in reports)
             ratio = f"{erred / ideal:.2f}" if ideal else "-"

@@ -17,12 +17,14 @@ from trrg_bt.tools.trials.command import trials_main
 from trrg_bt.tools.trials.results import TrialResult, TrialsReport
 from trrg_bt.tools.trials.suite import (
     Row,
+    RowChoice,
     Suite,
     SuiteClaim,
     SuiteTask,
     failure_kinds,
     judge_claims,
     load_suite,
+    suite_rows,
 )
 
 BIN = Path(sys.executable).parent
@@ -208,12 +210,18 @@ def test_a_mistake_in_the_suite_file_is_reported_where_it_is(tmp_path, capsys):
         ),
         (["--all", "--scene", "pen"], "drop --scene"),
         (["--all", "no_such_suite.yaml"], "--all: suite file 'no_such_suite.yaml' not found"),
-        (["--markdown", "x.md", "trees/card_pick.yaml"], "--markdown is for the tables of --all"),
+        (["--markdown", "x.md", "trees/card_pick.yaml"], "--markdown is for the suite of --all"),
+        (["trees/card_pick.yaml", "--tasks", "pen_rotate"], "--tasks is for the suite of --all"),
+        (["--all", "--tasks", "pen_rotat"], "no task 'pen_rotat' in the suite (did you mean"),
+        (
+            ["--all", "--closed-loop-only", "--from-json", "a.json"],
+            "--closed-loop-only picks rows to run; --from-json runs nothing",
+        ),
         ([], "give a tree file, or --all for the suite's trees"),
         (["--all", "--from-json", "missing.json"], "--from-json: cannot read 'missing.json'"),
         (
             ["trees/card_pick.yaml", "--from-json", "a.json"],
-            "--from-json is for the tables of --all",
+            "--from-json is for the suite of --all",
         ),
     ],
 )
@@ -222,6 +230,24 @@ def test_bad_suite_flags_exit_2_without_traceback(capsys, monkeypatch, args, mes
     assert trials_main([*args, "--seeds", "1"]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+def test_part_of_the_suite_may_be_run_alone():
+    suite = load_suite(ROOT / "docs" / "results.yaml")
+    every = suite_rows(suite)
+    assert RowChoice().rows(suite) == every
+    pen = RowChoice(("pen_rotate", "planar_reorient"), closed_loop_only=True).rows(suite)
+    assert [(r.task, r.tree, r.scene) for r in pen] == [
+        ("pen_rotate", "pen_rotate.yaml", None),
+        ("planar_reorient", "planar_reorient.yaml", "planar_ellipse"),
+        ("planar_reorient", "planar_reorient.yaml", "planar_irregular_a"),
+        ("planar_reorient", "planar_reorient.yaml", "planar_irregular_b"),
+    ]
+    twins = [r for r in RowChoice(("cable_trace",)).rows(suite) if not r.closed_loop]
+    assert [r.tree for r in twins] == [
+        "cable_trace_shear_open_loop.yaml",
+        "cable_trace_open_loop.yaml",
+    ]
 
 
 def test_the_shipped_suite_names_trees_that_exist():

@@ -188,6 +188,17 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         "--markdown", metavar="FILE", help="--all: write the tables as Markdown (docs/results.md)"
     )
     parser.add_argument(
+        "--tasks",
+        metavar="NAME,...",
+        help="--all: run only these tasks of the suite (their runs merge with the rest's by"
+        " --from-json)",
+    )
+    parser.add_argument(
+        "--closed-loop-only",
+        action="store_true",
+        help="--all: run only each task's closed-loop tree, not its open-loop twins",
+    )
+    parser.add_argument(
         "--from-json",
         nargs="+",
         metavar="FILE",
@@ -203,9 +214,14 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         return suite_main(args, argv)
     if args.tree is None:
         raise UsageError("give a tree file, or --all for the suite's trees")
-    if args.markdown or args.from_json:
-        flag = "--markdown" if args.markdown else "--from-json"
-        raise UsageError(f"{flag} is for the tables of --all: give --all too")
+    for flag, given in (
+        ("--markdown", args.markdown),
+        ("--from-json", args.from_json),
+        ("--tasks", args.tasks),
+        ("--closed-loop-only", args.closed_loop_only),
+    ):
+        if given:
+            raise UsageError(f"{flag} is for the suite of --all: give --all too")
     if args.address and args.engine != "ray":
         raise UsageError("--address names a Ray cluster: give --engine ray too")
     options = launch_options(args, args.first_seed)

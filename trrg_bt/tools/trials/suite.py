@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from trrg_bt.errors import UsageError
+from trrg_bt.errors import UsageError, did_you_mean
 from trrg_bt.runtime.launch import LaunchOptions
 from trrg_bt.tools.trials.results import TrialsReport, TrialsSummary, report_from_json
 from trrg_bt.tree.params import param
@@ -140,16 +140,47 @@ def suite_rows(suite: Suite) -> list[Row]:
     return rows
 
 
+@dataclass(frozen=True)
+class RowChoice:
+    """Which of a suite's rows to run: part of it, on its own seeds, to be merged with the
+    rest by `--from-json` (`--tasks`, `--closed-loop-only`)."""
+
+    tasks: tuple[str, ...] | None = None  # None: every task
+    closed_loop_only: bool = False
+
+    def rows(self, suite: Suite) -> list[Row]:
+        """The suite's rows this choice keeps.
+
+        Raises:
+            UsageError: a task named is not in the suite.
+        """
+        names = [task.task for task in suite.tasks]
+        for name in self.tasks or ():
+            if name not in names:
+                raise UsageError(
+                    f"--tasks: no task '{name}' in the suite{did_you_mean(name, names)};"
+                    f" its tasks are {', '.join(names)}"
+                )
+        return [
+            row
+            for row in suite_rows(suite)
+            if (self.tasks is None or row.task in self.tasks)
+            and (row.closed_loop or not self.closed_loop_only)
+        ]
+
+
 def run_suite(
     suite: Suite,
     suite_path: Path,
     base: LaunchOptions,
     run_row: Callable[[LaunchOptions, Row], TrialsReport],
+    choice: RowChoice = RowChoice(),
 ) -> Iterator[tuple[Row, TrialsReport]]:
-    """Each row and its report from `run_row` (given the options of `base` with the row's
-    tree and scene), in order; every tree file is checked to exist before the first run."""
+    """Each row `choice` keeps and its report from `run_row` (given the options of `base`
+    with the row's tree and scene), in order; every tree file is checked to exist before
+    the first run."""
     folder = suite_path.parent / suite.trees_folder
-    rows = suite_rows(suite)
+    rows = choice.rows(suite)
     for row in rows:
         if not (folder / row.tree).is_file():
             raise UsageError(f"{suite_path}: task '{row.task}' names tree '{row.tree}': not found")

@@ -22,6 +22,7 @@ from trrg_bt.tools.trials.results import (
 )
 from trrg_bt.tools.trials.suite import (
     Row,
+    RowChoice,
     load_suite,
     rows_from_json,
     rows_to_json,
@@ -51,7 +52,13 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
             raise UsageError(f"{flag}: directory '{path.parent}' does not exist")
     command = "trrg-trials " + shlex.join(list(argv) if argv is not None else sys.argv[1:])
     if args.from_json:
+        if args.tasks is not None or args.closed_loop_only:
+            flag = "--tasks" if args.tasks is not None else "--closed-loop-only"
+            raise UsageError(f"{flag} picks rows to run; --from-json runs nothing: drop it")
         return _tables_from_json(suite, args.from_json, markdown_path, command)
+    tasks = () if args.tasks is None else tuple(filter(None, map(str.strip, args.tasks.split(","))))
+    choice = RowChoice(tasks or None, args.closed_loop_only)
+    choice.rows(suite)  # an unknown task stops the command before anything runs
     args.tree = str(suite_path)  # a file that exists, replaced by each row's tree
     base = launch_options(args, args.first_seed)
     seeds = range(args.first_seed, args.first_seed + args.seeds)
@@ -82,7 +89,7 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
     done: list[tuple[Row, TrialsReport]] = []
     interrupted = False
     try:
-        for row_done in run_suite(suite, suite_path, base, run_row):
+        for row_done in run_suite(suite, suite_path, base, run_row, choice):
             done.append(row_done)
     except TrialsInterrupted:
         interrupted = True
