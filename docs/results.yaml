@@ -43,7 +43,7 @@ claims:
     source: "Cylindrical object rotation: the controller is robust even in the presence of external disturbances"
     task: pen_rotate
     rate_at_least: 0.95
-    note: "the failures are hands whose pivot zeros are off in opposite senses: the crossed rollers screw the pen along its axis, it tilts as its centre of mass leaves the grasp, spins 5-7 % slow, and a poke drops it (docs/results_notes.md)"
+    note: "most failures are hands whose pivot zeros are off in opposite senses: the crossed rollers screw the pen along its axis, it tilts as its centre of mass leaves the grasp, spins 5-7 % slow, and a poke drops it (docs/results_notes.md)"
   - claim: the contact's principal axis gives the pen's long axis
     source: "the principal axis indicates the long axis of the pen"
     task: pen_axis
