@@ -48,7 +48,7 @@ claims:
     source: "the principal axis indicates the long axis of the pen"
     task: pen_axis
     rate_at_least: 0.95
-    note: "the axis is misjudged in 1 run of 30; the other failures are the pen's spin (above)"
+    note: "the axis is misjudged in 2 runs of 40; the other failures are the pen's spin (above)"
   - claim: planar objects of unknown outline kept spinning
     source: "Planar object reorientation: the control method can adapt to complex and unknown 2D geometries"
     task: planar_reorient
