@@ -38,7 +38,7 @@ claims:
     source: "Card picking: sudden changes in the shear force indicate that only one card is left in grasp"
     task: card_pick
     rate_at_least: 0.95
-    note: "seeds 61 and 64 take three or four cards: the step fired while A still pressed on the cards under the top one (docs/simulator.md)"
+    note: "seeds 61 and 64 take three or four cards (the step fired while A still pressed on the cards under the top one), seed 92 the next card with the top one (docs/simulator.md)"
   - claim: the pen kept rotating at a set speed, robust to external disturbances
     source: "Cylindrical object rotation: the controller is robust even in the presence of external disturbances"
     task: pen_rotate
@@ -48,7 +48,7 @@ claims:
     source: "the principal axis indicates the long axis of the pen"
     task: pen_axis
     rate_at_least: 0.95
-    note: "the axis is misjudged in 2 runs of 40; the other failures are the pen's spin (above)"
+    note: "the axis is misjudged in 4 runs of 50; the other failures are the pen's spin (above)"
   - claim: planar objects of unknown outline kept spinning
     source: "Planar object reorientation: the control method can adapt to complex and unknown 2D geometries"
     task: planar_reorient
