@@ -8,7 +8,7 @@ from trrg_bt.plugins.arm_moves import KeepRollerInPlace, MoveLinear, RotateWrist
 from trrg_bt.plugins.cable_tracing import TraceCable
 from trrg_bt.plugins.contact_location import FeelContactLocation
 from trrg_bt.plugins.controllers import CENTRING_LOOP, CONTACT_KINEMATICS, PICentringLoop
-from trrg_bt.plugins.grip import Grasp, Release
+from trrg_bt.plugins.grip import CentrePinch, Grasp, Release
 from trrg_bt.plugins.object_motion import HoldContactCentred, SetObjectTwist
 from trrg_bt.plugins.rolling import Pivot, Roll, StopRollers
 from trrg_bt.plugins.scanning import (
@@ -25,6 +25,7 @@ from trrg_bt.plugins.timing import Wait
 
 NODE_TYPES = (
     Grasp,
+    CentrePinch,
     Release,
     Roll,
     StopRollers,

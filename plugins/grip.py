@@ -12,7 +12,12 @@ from dataclasses import dataclass
 from py_trees.common import Status
 
 from trrg_bt.hal.hand import FingerState
-from trrg_bt.hand_model.limits import GRIP_PAST_MIDPLANE_M, MAX_GRIP_FORCE_N, MAX_GRIP_POSITION_M
+from trrg_bt.hand_model.limits import (
+    FINGERS,
+    GRIP_PAST_MIDPLANE_M,
+    MAX_GRIP_FORCE_N,
+    MAX_GRIP_POSITION_M,
+)
 from trrg_bt.plugins.base import (
     FINGER_CHOICES,
     HAND_STATE,
@@ -149,6 +154,73 @@ class Grasp(TimedAction):
         width_m = sum(f.grip_position_m for f in fingers.values())
         forces = ", ".join(f"{n} {f.grip_force_n:.1f} N" for n, f in sorted(fingers.items()))
         return f"grasped at {_mm(width_m)} width, {forces}"
+
+
+class CentrePinch(TimedAction):
+    """Keep a force grasp's pinch on the mid-plane: the far finger presses harder; RUNNING."""
+
+    # Two fingers that each press with the same force hold the object at no place in
+    # particular along the grasp axis: anything that pushes it along (a corner of a turning
+    # prism passing a roller) moves it and both fingers for good, until it leaves the hand.
+    # Splitting the squeeze unevenly, more from the finger the pinch has moved towards,
+    # gives the pinch a spring to the mid-plane while the squeeze stays what the grasp set.
+    type_name = "centre_pinch"
+
+    @dataclass(frozen=True)
+    class Params:
+        force_n: float | None = param(
+            "the squeeze: the mean of the fingers' forces (default: what the grasp set)",
+            None,
+            range=(0.0, MAX_GRIP_FORCE_N),
+        )
+        stiffness_n_m: float = param(
+            "extra force from the far finger, and less from the near one, per metre the"
+            " pinch's centre is off the mid-plane",
+            300.0,
+            range=(0.0, 10000.0),
+        )
+        max_split_n: float = param(
+            "most force either finger's share may differ from the squeeze by (and never"
+            " more than half the squeeze)",
+            2.0,
+            range=(0.0, MAX_GRIP_FORCE_N),
+        )
+
+    inputs = (HAND_STATE,)
+    squeeze_n: float
+
+    def start(self) -> None:
+        assert self.ctx is not None
+        p = self.params
+        limits = [finger.command.grip_force_limit_n for finger in self.ctx.hand.fingers.values()]
+        self.squeeze_n = p.force_n if p.force_n is not None else sum(limits) / len(limits)
+
+    def update(self) -> Status:
+        assert self.ctx is not None
+        p = self.params
+        fingers = hand_state(self).fingers
+        first, second = FINGERS  # A on the grasp axis's + side, B on its - side
+        centre_m = (fingers[first].grip_position_m - fingers[second].grip_position_m) / 2
+        most_n = min(p.max_split_n, self.squeeze_n / 2)  # the near finger keeps pressing
+        split_n = min(max(p.stiffness_n_m * centre_m, -most_n), most_n)
+        self._press({first: self.squeeze_n + split_n, second: self.squeeze_n - split_n})
+        self.feedback_message = (
+            f"pinch centre {centre_m * 1000:+.1f} mm towards {first if centre_m >= 0 else second},"
+            f" pressing {first} {self.squeeze_n + split_n:.1f} N, {second}"
+            f" {self.squeeze_n - split_n:.1f} N"
+        )
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        # Leave an even squeeze latched for whatever comes next, or the safe stop's held grip.
+        if self.ctx is not None and new_status != Status.RUNNING and hasattr(self, "squeeze_n"):
+            self._press({name: self.squeeze_n for name in FINGERS})
+
+    def _press(self, forces_n: dict[str, float]) -> None:
+        assert self.ctx is not None
+        for name, force_n in forces_n.items():
+            finger = self.ctx.hand.finger(name)
+            finger.command_grip(finger.command.grip_position_m, force_n)
 
 
 class Release(TimedAction):

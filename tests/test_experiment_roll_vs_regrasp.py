@@ -16,6 +16,7 @@ from trrg_bt.tools.experiments import experiment_main
 from trrg_bt.tools.experiments.command import run_command
 from trrg_bt.tools.experiments.roll_vs_regrasp import (
     CONDITIONS,
+    TREES_DIR,
     ConditionRuns,
     chosen_conditions,
     runs_json,
@@ -23,7 +24,7 @@ from trrg_bt.tools.experiments.roll_vs_regrasp import (
     table_markdown,
     write_plot,
 )
-from trrg_bt.tools.trials import TrialResult
+from trrg_bt.tools.trials import TrialResult, run_trials
 
 
 def recorded(seed: int, revolutions: float, lost_s: float | None) -> TrialResult:
@@ -32,6 +33,7 @@ def recorded(seed: int, revolutions: float, lost_s: float | None) -> TrialResult
         "time_s": [0.0, 0.02, 0.04],
         "v_s_mm": [math.nan, 1.5, -0.5],
         "turn_rad": [0.0, 0.1, 0.2],
+        "off_centre_mm": [math.nan, 2.0, 30.0],
         "revolutions": revolutions,
         "lost_s": lost_s,
         "lost_reason": "tipped over" if lost_s is not None else "",
@@ -118,19 +120,27 @@ def test_spread_is_median_with_range_and_mean_with_sd():
 
 def test_table_counts_losses_and_endings_as_the_papers():
     regrasp = ConditionRuns(by_name("regrasp_open_loop"))
-    regrasp.results = [recorded(0, 0.1, 3.0), recorded(1, 0.2, 5.0), recorded(2, 0.5, None)]
+    regrasp.results = [recorded(0, 0.1, 0.03), recorded(1, 0.2, 5.0), recorded(2, 0.5, None)]
     rolling = ConditionRuns(by_name("roll_closed_loop"))
     broken = TrialResult(1, "crash", False, None, "trial broke", error="boom")
     rolling.results = [recorded(0, 1.0, None), broken]
     table = table_markdown([regrasp, rolling]).splitlines()
     assert table[2] == (
         "| Regrasp open-loop | lost within 0.25 revolutions | 3 | 2/3 | 0.20 (0.10-0.50)"
-        " | 0.27 ± 0.21 | 2/3 |"
+        " | 0.27 ± 0.21 | 30.0 (2.0-30.0) | 2/3 |"  # seed 0 lost before its 30 mm
     )
     assert table[3] == (
         "| Roll closed-loop | stable (never lost) | 1 (1 broke) | 0/1 | 1.00 (1.00-1.00)"
-        " | 1.00 ± 0.00 | 1/1 |"
+        " | 1.00 ± 0.00 | 30.0 (30.0-30.0) | 1/1 |"
     )
+
+
+def test_a_condition_the_paper_did_not_run_is_judged_against_nothing():
+    ablation = ConditionRuns(by_name("roll_centred_no_touch"), [recorded(0, 2.0, None)])
+    assert ablation.as_paper_says() is None
+    (row,) = table_markdown([ablation]).splitlines()[2:]
+    assert row.startswith("| Roll, pinch centred, no touch | not run | 1 | 0/1 |")
+    assert row.endswith("| 30.0 (30.0-30.0) | - |")
 
 
 def test_runs_json_keeps_every_series_with_no_contact_as_null():
@@ -138,6 +148,7 @@ def test_runs_json_keeps_every_series_with_no_contact_as_null():
     data = json.loads(json.dumps(runs_json([runs], [4])))
     (trial,) = data["conditions"]["roll_open_loop"]["trials"]
     assert trial["seed"] == 4 and trial["v_s_mm"] == [None, 1.5, -0.5]
+    assert trial["off_centre_mm"] == [None, 2.0, 30.0]
     assert trial["lost_s"] == 2.0 and trial["revolutions"] == 0.3
 
 
@@ -175,3 +186,20 @@ def test_one_short_condition_on_the_simulator_writes_table_and_runs(
     assert abs(trial["turn_rad"][-1]) > 0.05  # the rollers turned it
     table = (out / "roll_vs_regrasp.md").read_text()
     assert "| Roll open-loop | lost after 2.5 revolutions | 1 |" in table
+
+
+@pytest.mark.slow
+def test_centring_the_pinch_keeps_a_rolled_prism_on_the_mid_plane(sim_calibrated):
+    """Seed 1, 4 s of rolling: with each finger pressing the same force the corners push
+    the prism along the grasp axis for good; centre_pinch's split brings it back."""
+    plugins = load_plugins()
+
+    def farthest_off_centre_mm(tree: str) -> float:
+        (trial,) = run_trials(
+            TREES_DIR / tree, [1], sets={"turn_duration_s": 4.0}, plugins=plugins
+        ).results
+        assert trial.error is None, trial.error
+        return ConditionRuns(by_name("roll_open_loop"), [trial]).largest_off_centre_mm()[0]
+
+    assert farthest_off_centre_mm("roll_open_loop.yaml") > 10.0
+    assert farthest_off_centre_mm("roll_centred_no_touch.yaml") < 4.0

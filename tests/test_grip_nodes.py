@@ -1,9 +1,10 @@
-"""grasp and release (plugins/grip.py): their success and failure paths on the mock backend."""
+"""grasp, centre_pinch and release (plugins/grip.py): their success and failure paths on the
+mock backend."""
 
 from __future__ import annotations
 
 import pytest
-from node_helpers import TICK_S, fingers
+from node_helpers import TICK_S, fingers, run_yaml, tree
 
 from trrg_bt.hand_model.limits import MAX_GRIP_POSITION_M
 from trrg_bt.plugins.grip import Grasp, Release
@@ -61,6 +62,53 @@ def test_grasp_on_nothing_fails_once_both_fingers_have_closed(mock_backend):
 def test_grasp_force_n_below_its_tolerance_is_rejected():
     with pytest.raises(ValueError, match="must exceed force_tolerance_n"):
         Grasp("grasp", params={"force_n": 0.5})
+
+
+# --- centre_pinch -------------------------------------------------------------------------
+
+# Finger B starts nearer: it reaches the pen first and pushes it towards A before A closes.
+OFF_CENTRE_START_M = (0.035, 0.006)
+
+
+def _pinch_centre_m(blackboard) -> float:
+    state = fingers(blackboard)
+    return (state["A"].grip_position_m - state["B"].grip_position_m) / 2
+
+
+def _grasp_then_centre(stiffness_n_m: float) -> str:
+    return tree(f"""
+        sequence:
+          children:
+            - grasp: {{force_n: 6.0}}
+            - parallel:
+                policy: success_on_one
+                children:
+                  - centre_pinch: {{stiffness_n_m: {stiffness_n_m}}}
+                  - wait: {{duration_s: 1.0}}
+        """)
+
+
+def test_grasp_from_an_uneven_start_leaves_the_pinch_off_the_mid_plane(mock_backend, trrg_plugins):
+    backend = mock_backend("pen", grip_start_m=OFF_CENTRE_START_M)
+    run = run_yaml(_grasp_then_centre(0.0), backend, trrg_plugins)
+    assert run.result.outcome == "success", run.result.message
+    assert _pinch_centre_m(run.blackboard) > 0.003  # without a spring nothing brings it back
+
+
+def test_centre_pinch_brings_the_pinch_back_and_keeps_the_squeeze(mock_backend, trrg_plugins):
+    backend = mock_backend("pen", grip_start_m=OFF_CENTRE_START_M)
+    run = run_yaml(_grasp_then_centre(300.0), backend, trrg_plugins)
+    assert run.result.outcome == "success", run.result.message
+    assert abs(_pinch_centre_m(run.blackboard)) < 0.001
+    for state in fingers(run.blackboard).values():
+        assert state.grip_force_n == pytest.approx(6.0, abs=1.0)
+    commands = [c.fingers for c in backend.hand_commands()[:-1]]  # the last: the safe stop
+    splits = [c["A"].grip_force_limit_n - c["B"].grip_force_limit_n for c in commands]
+    assert max(splits) > 1.0  # A, which the pen was pushed towards, pressed harder ...
+    for c in commands:  # ... out of the same squeeze, never more than the split allows
+        assert (c["A"].grip_force_limit_n + c["B"].grip_force_limit_n) / 2 == pytest.approx(6.0)
+        assert abs(c["A"].grip_force_limit_n - c["B"].grip_force_limit_n) <= 2 * 2.0 + 1e-9
+    assert commands[-1]["A"].grip_force_limit_n == commands[-1]["B"].grip_force_limit_n == 6.0
 
 
 # --- release ------------------------------------------------------------------------------

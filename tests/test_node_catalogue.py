@@ -14,6 +14,7 @@ def test_every_node_type_is_registered_by_the_builtin_plugin(trrg_plugins):
         "set_object_twist", "hold_contact_centred", "screw_object", "track_shear",
         "reactive_roller", "trace_cable", "keep_roller_in_place",
         "record_scan", "write_scan", "screw_along_path", "feel_contact_location",
+        "centre_pinch",
     }  # fmt: skip
     assert {cls.type_name for cls in NODE_TYPES} == expected
     for name in expected:

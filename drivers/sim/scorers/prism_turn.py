@@ -1,11 +1,12 @@
 """The `prism_turn` scorer: how far the prism on the table turned about its vertical axis
 before it was lost, and where the tree felt the contact meanwhile (paper, Fig. 6A).
 
-It keeps two time series for the rolling-vs-regrasping experiment, both sampled every
+It keeps three time series for the rolling-vs-regrasping experiment, all sampled every
 `PRISM_SAMPLE_EVERY_TICKS` ticks: the horizontal contact location v_s on finger A's
 sensing patch as the tree's `feel_contact_location` node publishes it on
 `/contact/v_s_mm` from the `TactileFrame` the tree reads (NaN while it feels no
-contact), and the prism's turn about world z, from the simulator's ground truth.
+contact), and, from the simulator's ground truth, the prism's turn about world z and how
+far its centre is (horizontally) from the rollers' midpoint, below the TCP.
 The prism is **lost** at the first sample at which it has tipped over
 (`PRISM_TIPPED_RAD`), its centre has left the line between the roller centres by
 `PRISM_LOST_OFFSET_M`, or no roller has touched it for `PRISM_UNTOUCHED_S` (longer than
@@ -44,6 +45,7 @@ class PrismTurnScorer(SampledScorer):
         self.times_s: list[float] = []
         self.v_s_mm: list[float] = []
         self.turn_rad: list[float] = []  # about world z since the start, unwrapped
+        self.off_centre_mm: list[float] = []  # NaN while the tool does not point down
         self.lost_s: float | None = None
         self.lost_reason = ""
         self._turned_rad = 0.0
@@ -63,21 +65,22 @@ class PrismTurnScorer(SampledScorer):
         self.times_s.append(now_s)
         self.turn_rad.append(self._turned_rad)
         self.v_s_mm.append(float(run.context.blackboard.get(V_S_KEY, math.nan)))
+        centre_m = np.asarray(body.position_m)
+        off_centre_m = _off_centre_m(truth.tcp_pose, centre_m)
+        self.off_centre_mm.append(math.nan if off_centre_m is None else off_centre_m * 1000)
         if self.lost_s is None:
-            reason = self._lost(truth, rotation, np.asarray(body.position_m), now_s)
+            reason = self._lost(truth, rotation, off_centre_m, now_s)
             if reason is not None:
                 self.lost_s, self.lost_reason = now_s, reason
                 self._turn_at_loss_rad = self._turned_rad
 
-    def _lost(self, truth, rotation: np.ndarray, centre_m: np.ndarray, now_s: float) -> str | None:
+    def _lost(
+        self, truth, rotation: np.ndarray, off_centre_m: float | None, now_s: float
+    ) -> str | None:
         if math.acos(min(1.0, max(-1.0, float(rotation[2, 2])))) > PRISM_TIPPED_RAD:
             return "tipped over"
-        tcp = truth.tcp_pose
-        tool_z = rotation_matrix(tcp.rotation_rad)[:, 2]
-        if tool_z[2] < 0:  # the tool points down: the rollers' midpoint is below the TCP
-            offset = centre_m[:2] - np.asarray(tcp.position_m[:2])
-            if float(np.hypot(*offset)) > PRISM_LOST_OFFSET_M:
-                return f"slid {np.hypot(*offset) * 1000:.0f} mm out from between the rollers"
+        if off_centre_m is not None and off_centre_m > PRISM_LOST_OFFSET_M:
+            return f"slid {off_centre_m * 1000:.0f} mm out from between the rollers"
         touched = any(
             sum(c.normal_force_n for c in truth.contacts_between("prism", f"{f}_roller*"))
             >= PRISM_TOUCH_N
@@ -101,6 +104,7 @@ class PrismTurnScorer(SampledScorer):
             "time_s": list(self.times_s),
             "v_s_mm": list(self.v_s_mm),
             "turn_rad": list(self.turn_rad),
+            "off_centre_mm": list(self.off_centre_mm),
             "revolutions": self.revolutions,
             "lost_s": self.lost_s,
             "lost_reason": self.lost_reason,
@@ -116,6 +120,14 @@ class PrismTurnScorer(SampledScorer):
             return Verdict(False, None, detail, data=self.series())
         done_s = self.times_s[-1] if self.times_s else None
         return Verdict(True, done_s, f"{turns}, held", data=self.series())
+
+
+def _off_centre_m(tcp, centre_m: np.ndarray) -> float | None:
+    """The prism centre's horizontal distance from the TCP, under which the rollers' midpoint
+    lies while the tool points down (None otherwise)."""
+    if rotation_matrix(tcp.rotation_rad)[2, 2] >= 0:
+        return None
+    return float(np.hypot(*(centre_m[:2] - np.asarray(tcp.position_m[:2]))))
 
 
 def prism_turn_scorer(tree, backend) -> PrismTurnScorer:

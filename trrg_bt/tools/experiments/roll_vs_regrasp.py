@@ -3,9 +3,11 @@
 The prism standing on the table is turned about its vertical axis in four conditions,
 one tree each (`trees/roll_vs_regrasp/`): regrasping (grip, turn the wrist 0.3 rad, let
 go, turn back) and rolling (roller axes vertical), each open loop and closed loop on the
-felt contact location. Every condition runs over the same seeds on the trials' engines;
-the `prism_turn` scorer records v_s (finger A's horizontal contact offset, as the tree
-feels it) over time and the prism's turn before it was lost (ground truth). The command
+felt contact location; a fifth, not in the paper, rolls with the closed loop's grip
+adjustment but without touch, to tell what touch adds. Every condition runs over the same
+seeds on the trials' engines; the `prism_turn` scorer records v_s (finger A's horizontal
+contact offset, as the tree feels it) over time, and from ground truth the prism's turn
+before it was lost and how far it got from the rollers' midpoint. The command
 writes the runs (JSON), a table of revolutions before loss (markdown) and a plot of v_s
 against time, one panel per condition, runs overlaid (PNG; needs matplotlib, the `plot`
 extra).
@@ -40,15 +42,18 @@ SET_UP_S = 30.0  # run time beyond the turning a run may take (pivots, first gri
 
 @dataclass(frozen=True)
 class Condition:
-    """One of the paper's four conditions, the tree that runs it, and what the paper found
-    (`paper_lost_after_rev`: it lost the prism after about this many revolutions; None:
-    it never lost it)."""
+    """One condition, the tree that runs it, and what the paper found (`paper_claim` None:
+    a condition the paper did not run; `paper_lost_after_rev`: it lost the prism after
+    about this many revolutions; None: it never lost it)."""
 
     name: str
     label: str
     tree: str
-    paper_claim: str
+    paper_claim: str | None
     paper_lost_after_rev: float | None
+
+    def claim_text(self) -> str:
+        return self.paper_claim if self.paper_claim is not None else "not run"
 
 
 CONDITIONS = (
@@ -76,6 +81,13 @@ CONDITIONS = (
     Condition(
         "roll_closed_loop", "Roll closed-loop", "roll_closed_loop.yaml", "stable (never lost)", None
     ),
+    Condition(
+        "roll_centred_no_touch",
+        "Roll, pinch centred, no touch",
+        "roll_centred_no_touch.yaml",
+        None,
+        None,
+    ),
 )
 CONDITION_NAMES = tuple(c.name for c in CONDITIONS)
 
@@ -95,25 +107,42 @@ class ConditionRuns:
         """Per recorded run: revolutions before the loss (all of them if it was held)."""
         return [float(r.data["revolutions"]) for r in self.recorded()]
 
+    def largest_off_centre_mm(self) -> list[float]:
+        """Per recorded run: how far the prism's centre got from the rollers' midpoint
+        until it was lost (or the run ended)."""
+        largest = []
+        for r in self.recorded():
+            lost_s = r.data["lost_s"]
+            offsets = [
+                off
+                for t, off in zip(r.data["time_s"], r.data.get("off_centre_mm", ()), strict=False)
+                if (lost_s is None or t <= lost_s) and not math.isnan(off)
+            ]
+            if offsets:
+                largest.append(max(offsets))
+        return largest
+
     def lost(self) -> int:
         return sum(r.data["lost_s"] is not None for r in self.recorded())
 
-    def as_paper_says(self) -> int:
+    def as_paper_says(self) -> int | None:
         """Runs whose ending matches the paper's: lost where it lost the prism, held where
-        it held it."""
+        it held it (None: the paper did not run this condition)."""
+        if self.condition.paper_claim is None:
+            return None
         paper_lost = self.condition.paper_lost_after_rev is not None
         return sum((r.data["lost_s"] is not None) == paper_lost for r in self.recorded())
 
 
-def spread_text(values: Sequence[float]) -> tuple[str, str]:
-    """(median (min-max), mean +- s.d.) of revolutions, for the table."""
+def spread_text(values: Sequence[float], digits: int = 2) -> tuple[str, str]:
+    """(median (min-max), mean +- s.d.) of revolutions (or millimetres), for the table."""
     if not values:
         return "-", "-"
     median = statistics.median(values)
     sd = statistics.stdev(values) if len(values) > 1 else 0.0
     return (
-        f"{median:.2f} ({min(values):.2f}-{max(values):.2f})",
-        f"{statistics.fmean(values):.2f} ± {sd:.2f}",
+        f"{median:.{digits}f} ({min(values):.{digits}f}-{max(values):.{digits}f})",
+        f"{statistics.fmean(values):.{digits}f} ± {sd:.{digits}f}",
     )
 
 
@@ -121,19 +150,22 @@ def table_markdown(runs: Sequence[ConditionRuns]) -> str:
     """The revolutions-before-loss table, one row per condition, next to the paper's."""
     lines = [
         "| condition | paper | runs | lost | revolutions before loss, median (min-max)"
-        " | mean ± s.d. | ending as the paper's |",
-        "|---|---|---|---|---|---|---|",
+        " | mean ± s.d. | farthest off centre (mm), median (min-max) | ending as the paper's |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for condition_runs in runs:
         recorded = condition_runs.recorded()
         median, mean = spread_text(condition_runs.revolutions())
+        farthest, _ = spread_text(condition_runs.largest_off_centre_mm(), digits=1)
         n = len(recorded)
         broke = len(condition_runs.results) - n
         runs_text = f"{n}" + (f" ({broke} broke)" if broke else "")
-        agree = f"{condition_runs.as_paper_says()}/{n}" if n else "-"
+        as_paper = condition_runs.as_paper_says()
+        agree = f"{as_paper}/{n}" if n and as_paper is not None else "-"
         lines.append(
-            f"| {condition_runs.condition.label} | {condition_runs.condition.paper_claim}"
-            f" | {runs_text} | {condition_runs.lost()}/{n} | {median} | {mean} | {agree} |"
+            f"| {condition_runs.condition.label} | {condition_runs.condition.claim_text()}"
+            f" | {runs_text} | {condition_runs.lost()}/{n} | {median} | {mean} | {farthest}"
+            f" | {agree} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -145,8 +177,9 @@ def runs_json(runs: Sequence[ConditionRuns], seeds: Sequence[int]) -> dict[str, 
         trials = []
         for result in condition_runs.results:
             data = dict(result.data or {})
-            if "v_s_mm" in data:
-                data["v_s_mm"] = [None if math.isnan(v) else v for v in data["v_s_mm"]]
+            for key in ("v_s_mm", "off_centre_mm"):
+                if key in data:
+                    data[key] = [None if math.isnan(v) else v for v in data[key]]
             trials.append(
                 {
                     "seed": result.seed,
@@ -158,7 +191,7 @@ def runs_json(runs: Sequence[ConditionRuns], seeds: Sequence[int]) -> dict[str, 
             )
         conditions[condition_runs.condition.name] = {
             "tree": condition_runs.condition.tree,
-            "paper": condition_runs.condition.paper_claim,
+            "paper": condition_runs.condition.paper_claim,  # null: not run in the paper
             "trials": trials,
         }
     return {"experiment": "roll-vs-regrasp", "seeds": list(seeds), "conditions": conditions}
@@ -187,7 +220,7 @@ def write_plot(runs: Sequence[ConditionRuns], path: Path) -> bool:
                 ax.axvline(data["lost_s"], color=line.get_color(), ls=":", lw=0.8)
         ax.axhline(0.0, color="0.5", lw=0.5)
         ax.set_title(
-            f"{condition_runs.condition.label} (paper: {condition_runs.condition.paper_claim})",
+            f"{condition_runs.condition.label} (paper: {condition_runs.condition.claim_text()})",
             fontsize=9,
         )
         ax.set_ylabel("v_s (mm)")
@@ -202,7 +235,7 @@ def write_plot(runs: Sequence[ConditionRuns], path: Path) -> bool:
 
 
 def chosen_conditions(text: str | None) -> list[Condition]:
-    """The conditions named in a comma-separated list (None: all four, in order)."""
+    """The conditions named in a comma-separated list (None: all of them, in order)."""
     if text is None:
         return list(CONDITIONS)
     by_name = {c.name: c for c in CONDITIONS}
