@@ -17,7 +17,7 @@ from trrg_bt.drivers.sim.tactile.calibration_targets import (
     reaching_poses,
     render_checkerboard,
 )
-from trrg_bt.drivers.sim.tactile.optics import TactileOptics
+from trrg_bt.drivers.sim.tactile.optics import MOUNTED_OPTICS, TactileOptics
 from trrg_bt.hand_model import calibration_board
 from trrg_bt.hand_model.calibration_board import BoardPose, Checkerboard, facing_pose
 from trrg_bt.hand_model.rotations import rotation_angle
@@ -49,10 +49,11 @@ def ground_truth_optics() -> TactileOptics:
 
 
 @functools.lru_cache(maxsize=2)
-def sim_views(seed: int = SEED) -> SimViews:
+def sim_views(seed: int = SEED, finger: str | None = None) -> SimViews:
     """Noisy, JPEG-compressed calibration images: random and reaching free views, and the
-    calibration tool's two views."""
-    optics, board = ground_truth_optics(), Checkerboard()
+    calibration tool's two views; of the drawn sensor, or of `finger`'s as mounted."""
+    optics = ground_truth_optics() if finger is None else MOUNTED_OPTICS[finger]
+    board = Checkerboard()
     rng = np.random.default_rng(seed)
     free_poses = calibration_poses(optics, board, RANDOM_VIEWS, rng)
     free_poses += reaching_poses(optics, board, rng)
@@ -67,8 +68,8 @@ def sim_views(seed: int = SEED) -> SimViews:
 
 
 @functools.lru_cache(maxsize=2)
-def sim_calibration(seed: int = SEED) -> CameraCalibration:
-    views = sim_views(seed)
+def sim_calibration(seed: int = SEED, finger: str | None = None) -> CameraCalibration:
+    views = sim_views(seed, finger)
     return calibrate_camera(
         views.free_images, views.tool_images, views.board, views.tool_poses, skip_undetected=True
     )
@@ -164,6 +165,19 @@ def test_the_extrinsic_is_the_mirror_view(calibration):
     )
     assert q.tool_view_spread_rad < math.radians(0.2) and q.tool_view_spread_m < 2e-4
     assert q.label_margin > 10
+
+
+def test_calibration_finds_the_camera_where_it_was_mounted_not_where_drawn():
+    """Finger B's simulated camera sits 0.5 mm and 1.6 deg off the drawing: calibrating
+    from its images finds it as mounted, to a tenth of what it is off by."""
+    mounted, drawn = MOUNTED_OPTICS["B"], ground_truth_optics()
+    linear, offset = sim_calibration(SEED, "B").stator_to_camera()
+    mounted_linear, mounted_offset = true_stator_to_camera(mounted)
+    drawn_linear, drawn_offset = true_stator_to_camera(drawn)
+    off_drawing_deg = math.degrees(rotation_angle(drawn_linear.T @ mounted_linear))
+    assert off_drawing_deg > 1.0 and np.linalg.norm(drawn_offset - mounted_offset) > 3e-4
+    assert math.degrees(rotation_angle(linear.T @ mounted_linear)) < 0.1
+    assert np.linalg.norm(offset - mounted_offset) < 1e-4
 
 
 def test_project_agrees_with_the_sim(calibration, views):

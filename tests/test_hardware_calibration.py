@@ -258,6 +258,7 @@ class RollSource:
 
     def __init__(self, rig: EmulatedRig, finger: str):
         self.board = rig.boards[finger]
+        self.finger = finger
         self.finger_index = FINGERS.index(finger)
         self.frames = itertools.count()
 
@@ -265,7 +266,7 @@ class RollSource:
         angle_rad = self.board.state().motors[1].position_rad / ROLLER_GEAR_RATIO
         rng = np.random.default_rng([0, self.finger_index, next(self.frames)])
         with self._render_lock:  # the simulator's camera turns the gel by minus its angle
-            return shared_renderer().render(None, None, -angle_rad, rng, None)
+            return shared_renderer(self.finger).render(None, None, -angle_rad, rng, None)
 
 
 @dataclass
@@ -442,14 +443,14 @@ def test_a_view_too_like_a_taken_one_is_not_taken(camera_run):
 
 def test_the_fitted_camera_is_the_simulated_one(camera_run):
     """Over the sensing patch, the fitted camera puts the roller's surface where the
-    simulator's optics do."""
+    simulator's optics, each finger's camera as mounted, do."""
     dirs, _, reported = camera_run
-    optics = shared_renderer().optics
     geometry = RollerGeometry()
     u, v = np.meshgrid(np.linspace(-0.8, 0.8, 9) * geometry.u_max, np.linspace(-0.6, 0.6, 7))
     points = geometry.point(u, v).reshape(-1, 3)
-    truth, visible = optics.project_points(points)
     for finger in FINGERS:
+        optics = shared_renderer(finger).optics
+        truth, visible = optics.project_points(points)
         camera = CameraCalibration.load(dirs[finger] / CAMERA_FILE)
         error_px = np.linalg.norm(camera.project(points) - truth, axis=1)[visible]
         print(

@@ -309,7 +309,7 @@ def test_the_cameras_stream_the_sims_gel_not_the_synthetic_pattern(rig):
     frame = camera.latest()
     assert frame.sequence > first.sequence, "no new frame in a quarter second"
     assert frame.image.shape == (480, 640, 3)
-    flat = shared_renderer().render(None, None, 0.0, None, None).astype(float)
+    flat = shared_renderer("B").render(None, None, 0.0, None, None).astype(float)
     pattern = moving_pattern()(frame.capture_time_s).astype(float)
     image = frame.image.astype(float)
     quiet = np.abs(image - flat).mean(axis=2) < 40  # the gel outside the pen's press

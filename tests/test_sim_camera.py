@@ -27,9 +27,10 @@ def pen_grasped():
     return backend
 
 
-def reference(capture, jpeg_quality=80) -> np.ndarray:
+def reference(capture, finger: str = "A", jpeg_quality=80) -> np.ndarray:
     """The renderer's noiseless flat-gel frame at the capture's true roller angle."""
-    return shared_renderer().render(None, None, -capture.roller_angle_rad, None, jpeg_quality)
+    renderer = shared_renderer(finger)
+    return renderer.render(None, None, -capture.roller_angle_rad, None, jpeg_quality)
 
 
 def mean_abs_diff(a: np.ndarray, b: np.ndarray, mask: np.ndarray | None = None) -> float:
@@ -90,8 +91,8 @@ def test_with_nothing_touching_a_frame_is_the_reference_at_the_true_roller_angle
 
 def test_pressing_the_pen_indents_the_gel_where_the_contact_is(pen_grasped):
     backend = pen_grasped
-    optics = shared_renderer().optics
     for name, camera in backend.devices.cameras.items():
+        optics = shared_renderer(name).optics
         frame = camera.latest()
         capture = next(c for c in camera.truth if c.sequence == frame.sequence)
         assert capture.normal_force_n == pytest.approx(5.0, rel=0.05)
@@ -111,7 +112,7 @@ def test_pressing_the_pen_indents_the_gel_where_the_contact_is(pen_grasped):
             for dy in (-2, 0, 2):
                 near[np.clip(px[:, 1] + dy, 0, 479), np.clip(px[:, 0] + dx, 0, 639)] = True
         patch = optics.patch_mask()
-        flat = reference(capture)
+        flat = reference(capture, name)
         contact_diff = mean_abs_diff(frame.image, flat, near & patch)
         other = patch & ~near
         # far from the contact: away from the strip by a quarter of the patch
@@ -154,10 +155,10 @@ def test_rolling_moves_the_encoder_band():
     after = camera.latest()
     capture = next(c for c in camera.truth if c.sequence == after.sequence)
     assert capture.roller_angle_rad == pytest.approx(0.15, abs=0.01)
-    optics = shared_renderer().optics
+    optics = shared_renderer("B").optics
     band = optics.encoder_mask()
     assert mean_abs_diff(before.image, after.image, band) > 15.0
-    assert mean_abs_diff(after.image, reference(capture), band) < 3.0
+    assert mean_abs_diff(after.image, reference(capture, "B"), band) < 3.0
 
 
 def test_the_coarse_to_fine_ray_cast_finds_what_casting_every_ray_finds(pen_grasped):

@@ -17,18 +17,18 @@ TREES = Path(__file__).parents[1] / "trees"
 SEEDS = range(2)
 
 # tree -> seed -> (outcome, ticks, digest of qpos and qvel rounded to 1e-7 at every tick);
-# recorded again on 2026-12-24 when a force grasp came to aim past the mid-plane (the
-# fingers brake later as they close, and a single card is pinched at the force asked
-# for): the same outcomes, card_pick seed 0 in 406 ticks instead of 413, the pen 942
-# instead of 943; on the nominal hand without pokes
+# recorded again on 2026-12-24 when the simulated cameras came to be mounted off the
+# drawing (each finger's own, which calibration absorbs: the frames, and so the touch the
+# trees react to, differ a little): the same outcomes, card_pick seed 1 in 416 ticks
+# instead of 423; on the nominal hand without pokes
 RECORDED = {
     "card_pick": {
-        0: ("success", 406, "439bd2abe11dc12d"),
-        1: ("success", 423, "7470a68b831e9d11"),
+        0: ("success", 406, "21e1ed54ac0581b8"),
+        1: ("success", 416, "9f494e1f0ab70af3"),
     },
     "pen_rotate": {
-        0: ("success", 942, "87405696fc0da050"),
-        1: ("success", 942, "113d78bd092d6266"),
+        0: ("success", 942, "f61534a87bfe0890"),
+        1: ("success", 942, "b5af7ecbeaf5d554"),
     },
 }
 

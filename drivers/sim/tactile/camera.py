@@ -69,7 +69,7 @@ from trrg_bt.drivers.sim.tactile.calibration_targets import (
 )
 from trrg_bt.drivers.sim.tactile.capture import SimCamera, SimView
 from trrg_bt.drivers.sim.tactile.gel_image import MJPG_STREAMER_QUALITY, GelAppearance, GelRenderer
-from trrg_bt.drivers.sim.tactile.optics import TactileOptics
+from trrg_bt.drivers.sim.tactile.optics import MOUNTED_OPTICS, TactileOptics
 from trrg_bt.hal.camera import CameraFrame
 from trrg_bt.hal.clock import Clock
 from trrg_bt.hand_model.limits import FINGERS
@@ -91,17 +91,20 @@ ROLLER_GROUP = 2  # the rollers' geoms, moved here by `attach_tactile_cameras` (
 
 @functools.cache
 def sensor_fingerprint() -> str:
-    """A short hash of everything that shapes the simulated sensor's images."""
+    """A short hash of everything that shapes the simulated sensors' images (both
+    fingers' optics as mounted)."""
     import hashlib
 
-    text = repr((TactileOptics(), GelAppearance(), GRID_SHAPE, MJPG_STREAMER_QUALITY))
+    optics = tuple(MOUNTED_OPTICS[f] for f in FINGERS)
+    text = repr((optics, GelAppearance(), GRID_SHAPE, MJPG_STREAMER_QUALITY))
     return "sim-" + hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
 @functools.cache
-def shared_renderer() -> GelRenderer:
-    """The default sensor's renderer (1.3 s to build), shared by every simulated camera."""
-    return GelRenderer()
+def shared_renderer(finger: str = FINGERS[0]) -> GelRenderer:
+    """The renderer of `finger`'s sensor as mounted (1.3 s to build), shared by every
+    simulated camera of that finger."""
+    return GelRenderer(MOUNTED_OPTICS[finger])
 
 
 @dataclass(frozen=True)
@@ -201,7 +204,7 @@ class SimTactileCamera(SimCamera):
         self._history = history
         self._gel_stiffness = gel_stiffness_n_m
         self._seed = seed
-        self._renderer = renderer if renderer is not None else shared_renderer()
+        self._renderer = renderer if renderer is not None else shared_renderer(finger)
         self._rays = PatchRays(self._renderer.optics, grid_shape)
         self._jpeg_quality = jpeg_quality
         self._board_views = _board_views(self._renderer.optics, checkerboard, finger)

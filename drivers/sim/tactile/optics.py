@@ -15,17 +15,23 @@ lying behind the axis at 20 deg to it; the mirror folds the central ray to 60 de
 axis (30 deg off the patch normal), so the patch is seen obliquely, its near (-z) end
 larger than its far end, and mirror-reversed. Refraction in the acrylic and the gel is
 not modelled (a calibrated camera absorbs most of it).
+
+The two simulated sensors are not built to the drawing: each camera sits a little off
+its nominal place and turned a little (`MOUNTED_OPTICS`, per finger), as a camera board
+screwed into a printed stator does, and only calibration from images knows where.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
 
+from trrg_bt.hand_model.limits import FINGERS
 from trrg_bt.hand_model.roller_geometry import RollerGeometry
+from trrg_bt.hand_model.rotations import rotation_matrix
 
 # Pixel classes of `PixelSurfaceMap.view`.
 VIEW_HOUSING = 0  # the stator's housing, seen directly or past the mirror's ends
@@ -181,6 +187,9 @@ class TactileOptics:
     lens: LensModel = field(default_factory=LensModel)
     camera_position_m: tuple[float, float, float] = (-0.002, 0.0, -0.022)
     camera_tilt_rad: float = math.radians(20.0)  # optical axis off the rolling axis
+    # How the camera as mounted is turned from the drawing's: a rotation vector in the
+    # camera's own frame (x image right, y image down, z the optical axis).
+    camera_mount_rotation_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
     mirror_angle_rad: float = math.radians(20.0)  # mirror plane to the rolling axis
     mirror_point_m: tuple[float, float, float] = (-0.006, 0.0, -0.010)
     mirror_along_m: tuple[float, float] = (-0.0110, 0.0355)  # from mirror_point, up the roller
@@ -199,7 +208,8 @@ class TactileOptics:
         """Rows: the camera's x (image right), y (image down) and optical axis, in stator
         coordinates; it maps stator directions to camera directions."""
         c, s = math.cos(self.camera_tilt_rad), math.sin(self.camera_tilt_rad)
-        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        drawn = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+        return rotation_matrix(self.camera_mount_rotation_rad).T @ drawn
 
     @cached_property
     def camera_center(self) -> np.ndarray:
@@ -393,3 +403,36 @@ class TactileOptics:
         pixels, visible = self.project_surface(grid_u, grid_v)
         pixels = np.where(visible[..., None], pixels, -1.0).astype(np.float32)
         return pixels[..., 0], pixels[..., 1]
+
+
+@dataclass(frozen=True)
+class CameraMountError:
+    """How far one built sensor's camera is from the drawing: moved by `offset_m` (stator
+    frame) and turned by `rotation_rad` (a rotation vector in the camera's frame)."""
+
+    offset_m: tuple[float, float, float]
+    rotation_rad: tuple[float, float, float]
+
+    def applied_to(self, optics: TactileOptics) -> TactileOptics:
+        moved = np.asarray(optics.camera_position_m) + np.asarray(self.offset_m)
+        return replace(
+            optics,
+            camera_position_m=tuple(float(p) for p in moved),
+            camera_mount_rotation_rad=self.rotation_rad,
+        )
+
+
+# The simulated hand's cameras as built (docs/simulator.md, "The imperfect hand"): a few
+# tenths of a millimetre and about a degree each way, differently per finger. Fixed, not
+# drawn per seed: a sensor is calibrated once (and the calibration cached by its optics).
+CAMERA_MOUNT_ERRORS = {
+    "A": CameraMountError(
+        offset_m=(0.0003, -0.0002, 0.0004),
+        rotation_rad=(math.radians(0.6), math.radians(-0.9), math.radians(1.1)),
+    ),
+    "B": CameraMountError(
+        offset_m=(-0.0002, 0.0003, -0.0003),
+        rotation_rad=(math.radians(-0.8), math.radians(0.5), math.radians(-1.3)),
+    ),
+}
+MOUNTED_OPTICS = {f: CAMERA_MOUNT_ERRORS[f].applied_to(TactileOptics()) for f in FINGERS}
