@@ -94,6 +94,7 @@ def test_experiment_names_are_command_words_and_unique():
         (["--bogus"], "give an experiment's name or --list"),
         (["roll-vs-regrasp", "--seeds", "0"], "--seeds must be 1 or more"),
         (["roll-vs-regrasp", "--workers", "0"], "--workers must be 1 or more"),
+        (["roll-vs-regrasp", "--first-seed", "-1"], "--first-seed must be 0 or more"),
         (["roll-vs-regrasp", "--duration-s", "nan"], "--duration-s must be a positive number"),
         (["roll-vs-regrasp", "--conditions", "roll_open_lop"], "did you mean 'roll_open_loop'"),
         (["roll-vs-regrasp", "--trees", "/nonexistent/trees"], "is not a folder of trees"),
@@ -170,14 +171,15 @@ def test_the_plot_is_written_or_skipped_when_matplotlib_is_missing(tmp_path, mon
 def test_one_short_condition_on_the_simulator_writes_table_and_runs(
     tmp_path, sim_calibrated, capsys
 ):
-    """Roll open-loop for 1 s on seed 0: the scorer's series reach the JSON and the table."""
+    """Roll open-loop for 1 s on seed 3: the scorer's series reach the JSON and the table."""
     out = tmp_path / "out"
-    argv = ["roll-vs-regrasp", "--seeds", "1", "--duration-s", "1.0"]
+    argv = ["roll-vs-regrasp", "--seeds", "1", "--first-seed", "3", "--duration-s", "1.0"]
     argv += ["--conditions", "roll_open_loop", "--out", str(out)]
     assert experiment_main(argv) == 0
     data = json.loads((out / "roll_vs_regrasp.json").read_text())
+    assert data["seeds"] == [3]
     (trial,) = data["conditions"]["roll_open_loop"]["trials"]
-    assert trial["error"] is None
+    assert trial["seed"] == 3 and trial["error"] is None
     times = trial["time_s"]
     assert len(times) == len(trial["v_s_mm"]) == len(trial["turn_rad"]) > 50
     assert times == sorted(times) and times[-1] > 1.2  # pivots, grip, then a second of rolling

@@ -292,7 +292,8 @@ class RollVsRegrasp:
     doc = "the paper's Fig. 6A: rolling vs regrasping the prism, with and without touch"
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
-        parser.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per condition")
+        parser.add_argument("--seeds", type=int, default=5, help="how many seeds per condition")
+        parser.add_argument("--first-seed", type=int, default=0, help="seeds S..S+N-1 (default 0)")
         parser.add_argument(
             "--workers", type=int, default=1, help="worker processes on this machine"
         )
@@ -316,6 +317,8 @@ class RollVsRegrasp:
     def run(self, args: argparse.Namespace, plugins: Plugins) -> int:
         if args.seeds < 1:
             raise UsageError(f"--seeds must be 1 or more, got {args.seeds}")
+        if args.first_seed < 0:
+            raise UsageError(f"--first-seed must be 0 or more, got {args.first_seed}")
         if args.workers < 1:
             raise UsageError(f"--workers must be 1 or more, got {args.workers}")
         if not (args.duration_s > 0 and math.isfinite(args.duration_s)):
@@ -325,7 +328,7 @@ class RollVsRegrasp:
         if args.out.exists() and not args.out.is_dir():
             raise UsageError(f"--out: '{args.out}' exists and is not a folder")
         conditions = chosen_conditions(args.conditions)
-        seeds = list(range(args.seeds))
+        seeds = list(range(args.first_seed, args.first_seed + args.seeds))
 
         def show(condition: Condition, result: TrialResult) -> None:
             print(f"{condition.name:<20} seed {result.seed:>3}: {result.detail}", flush=True)
