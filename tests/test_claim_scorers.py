@@ -99,9 +99,10 @@ def test_pen_axis_still_wants_the_spin():
 PATH = PlanePath.through([[0.006, 0.0], [0.006, 0.004], [0.0, 0.004], [0.0, 0.0]], 0.003)
 
 
-def ball_run(path_off_m=0.0, pitch_m_per_rad=0.008, command=0.008, slower=1.0):
+def ball_run(path_off_m=0.0, pitch_m_per_rad=0.008, command=0.008, slower=1.0, wiggle_m=0.0):
     """A ball that follows PATH (pushed `path_off_m` along y, off its second leg, for a
-    while), turning about its way of travel at speed / `pitch_m_per_rad`."""
+    while; swaying `wiggle_m` across its way at 2 Hz, without turning, as corrections
+    towards the path do), turning about its way of travel at speed / `pitch_m_per_rad`."""
     scorer = PlanePathScorer("sphere", PATH, command)
     node = SimpleNamespace(type_name="screw_along_path", status=Status.RUNNING)
     root = SimpleNamespace(status=Status.RUNNING)
@@ -115,6 +116,10 @@ def ball_run(path_off_m=0.0, pitch_m_per_rad=0.008, command=0.008, slower=1.0):
         if 0.3 * PATH.duration_s < t / slower < 0.5 * PATH.duration_s:
             y += path_off_m
         vy, vz = (c / slower for c in PATH.velocity_m_s(t / slower))
+        speed = math.hypot(vy, vz)
+        if speed > 0:
+            sway_m = wiggle_m * math.sin(2 * math.pi * 2.0 * t)
+            y, z = y - sway_m * vz / speed, z + sway_m * vy / speed
         if math.isfinite(pitch_m_per_rad):
             turn = np.array([0.0, vy, vz]) / pitch_m_per_rad * 0.01
             rotation = rotation_matrix(turn) @ rotation
@@ -142,6 +147,15 @@ def test_sphere_path_judges_the_path_by_its_shape_not_its_timetable():
     on it."""
     verdict = ball_run(slower=1.4)
     assert verdict.success, verdict.detail
+
+
+def test_sphere_path_counts_travel_along_the_way_not_across_it():
+    """A ball swaying 0.2 mm across its way (2.5 mm/s at 2 Hz, against 3 mm/s along it)
+    has travelled a fifth further, but advanced and turned as commanded: its screw's
+    pitch is the commanded one."""
+    verdict = ball_run(wiggle_m=0.0002)
+    assert verdict.success, verdict.detail
+    assert verdict.data["pitch_m_per_rad"] == pytest.approx(0.008, rel=0.03)
 
 
 def test_sphere_path_fails_a_ball_off_the_path():

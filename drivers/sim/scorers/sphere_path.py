@@ -7,8 +7,10 @@ From the simulator's ground truth, every `SCREW_SAMPLE_EVERY_TICKS` ticks while 
 when the node started, against the same `PlanePath` the node follows (the tree's
 `path_waypoints_m` and `path_speed_m_s`). The path is judged by its shape, not its
 timetable (the node holds the path while its pivots turn at a corner): the path error is
-the distance to the nearest point of its legs. The pitch is the distance travelled per
-radian turned about the way of the leg nearest the ball. Success: the path error never above
+the distance to the nearest point of its legs. The pitch is the distance travelled along
+the way of the leg nearest the ball per radian turned about that way: motion across the
+way (the node's corrections towards the path) neither advances nor turns a screw, as the
+1-D `sphere_screw` scorer counts only travel along its axis. Success: the path error never above
 `PATH_MAX_ERROR_M`, the ball within `PATH_END_ERROR_M` of the last waypoint when the node
 ends, the pitch within `SCREW_PITCH_TOLERANCE` of `path_pitch_m_per_rad` (an infinite
 pitch: turned less than `SCREW_PITCH_TOLERANCE` rad in all), and both rollers on the ball
@@ -51,7 +53,7 @@ class PlanePathScorer(NodeWindowScorer):
         self._start_yz_m = np.zeros(2)
         self._previous: tuple[np.ndarray, np.ndarray] | None = None  # rotation, (y, z)
         self.turn_rad = 0.0  # about the way of travel, both ways counted
-        self.travel_m = 0.0
+        self.travel_m = 0.0  # along the way of travel, both ways counted
         self.max_error_m = 0.0
         self.end_error_m: float | None = None
         self.held_at_end = ""
@@ -73,7 +75,7 @@ class PlanePathScorer(NodeWindowScorer):
             way_world = tool @ np.array([0.0, way[0], way[1]])
             turn_world = rotation_vector(body.rotation @ previous_rotation.T)
             self.turn_rad += abs(float(way_world @ turn_world))
-            self.travel_m += float(np.hypot(*(yz_m - previous_yz_m)))
+            self.travel_m += abs(float((yz_m - previous_yz_m) @ way))
         self._previous = (body.rotation, yz_m)
         if self.ended_s is None:
             self.max_error_m = max(self.max_error_m, error_m)
