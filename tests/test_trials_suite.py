@@ -132,8 +132,20 @@ def test_all_runs_each_tree_on_the_same_seeds_and_writes_the_tables(lab, tmp_pat
     assert trials_main([*args, "--markdown", str(again)]) == 0
     text = again.read_text()
     assert "trrg-trials --all suite.yaml --seeds 1 --first-seed 1" in text
-    assert "Seeds 0-2 on the nominal hand" in text
+    assert "Seeds 0-2 on the nominal hand" in text and "Not every row" not in text
     assert "| `closed.yaml` | 3/3 = 100 % (44-100 %) |" in text
+    # a run of one row on a seed the others did not run: the page says so
+    more = json.loads((tmp_path / "later.json").read_text())
+    more["rows"] = [row for row in more["rows"] if row["suite_tree"] == "closed.yaml"]
+    for trial in more["rows"][0]["trials"]:
+        trial["seed"] = 3
+    (tmp_path / "more.json").write_text(json.dumps(more))
+    args = [*args, str(tmp_path / "more.json")]
+    assert trials_main([*args, "--markdown", str(again)]) == 0
+    text = again.read_text()
+    assert "Seeds 0-3 on the nominal hand" in text
+    assert "Not every row ran all of them: its counts say how many." in text
+    assert "| `closed.yaml` | 4/4 = 100 % (51-100 %) |" in text
 
 
 def result(seed: int, success: bool, detail: str) -> TrialResult:

@@ -312,6 +312,10 @@ def suite_markdown(
     """docs/results.md: the tasks' rows side by side, then the claims. `made` says when
     and where the runs were made (`made_here()` when empty)."""
     tuned = suite.tuned_on_seeds
+    row_seeds = {frozenset(r.seed for r in report.results) for _, report in done}
+    partly = (
+        " Not every row ran all of them: its counts say how many." if len(row_seeds) > 1 else ""
+    )
     lines = [
         "# Results: every task in the simulator",
         "",
@@ -324,7 +328,7 @@ def suite_markdown(
         "",
         f"Seeds {seed_ranges(seeds)} on {hand}. Each run is judged by its tree's scorer from"
         " the simulator's ground truth, never by the tree's own outcome; the interval is the"
-        " 95 % Wilson score interval, the time to success the median over the successes.",
+        " 95 % Wilson score interval, the time to success the median over the successes." + partly,
     ]
     if tuned:
         lines.append(
