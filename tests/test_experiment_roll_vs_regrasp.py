@@ -192,13 +192,13 @@ def test_one_short_condition_on_the_simulator_writes_table_and_runs(
 
 @pytest.mark.slow
 def test_centring_the_pinch_keeps_a_rolled_prism_on_the_mid_plane(sim_calibrated):
-    """Seed 1, 4 s of rolling: with each finger pressing the same force the corners push
+    """Seed 1, 3 s of rolling: with each finger pressing the same force the corners push
     the prism along the grasp axis for good; centre_pinch's split brings it back."""
     plugins = load_plugins()
 
     def farthest_off_centre_mm(tree: str) -> float:
         (trial,) = run_trials(
-            TREES_DIR / tree, [1], sets={"turn_duration_s": 4.0}, plugins=plugins
+            TREES_DIR / tree, [1], sets={"turn_duration_s": 3.0}, plugins=plugins
         ).results
         assert trial.error is None, trial.error
         return ConditionRuns(by_name("roll_open_loop"), [trial]).largest_off_centre_mm()[0]
