@@ -156,6 +156,9 @@ class Grasp(TimedAction):
         return f"grasped at {_mm(width_m)} width, {forces}"
 
 
+PINCH_VELOCITY_FILTER_S = 0.02  # the pinch centre's velocity, low-passed over this
+
+
 class CentrePinch(TimedAction):
     """Keep a force grasp's pinch on the mid-plane: the far finger presses harder; RUNNING."""
 
@@ -164,6 +167,9 @@ class CentrePinch(TimedAction):
     # prism passing a roller) moves it and both fingers for good, until it leaves the hand.
     # Splitting the squeeze unevenly, more from the finger the pinch has moved towards,
     # gives the pinch a spring to the mid-plane while the squeeze stays what the grasp set.
+    # The spring needs a damper: the object and both fingers ride on it, and the grip's
+    # force loop lags, so on its own it rings and the ringing grows (a spinning ellipse was
+    # thrown 28 mm each way within 2 s at 300 N/m).
     type_name = "centre_pinch"
 
     @dataclass(frozen=True)
@@ -185,15 +191,25 @@ class CentrePinch(TimedAction):
             2.0,
             range=(0.0, MAX_GRIP_FORCE_N),
         )
+        damping_n_s_m: float = param(
+            "extra force from the finger the pinch is moving away from, per metre per second"
+            " it moves along the grasp axis",
+            30.0,
+            range=(0.0, 1000.0),
+        )
 
     inputs = (HAND_STATE,)
     squeeze_n: float
+    last_centre_m: float | None
+    centre_velocity_m_s: float
 
     def start(self) -> None:
         assert self.ctx is not None
         p = self.params
         limits = [finger.command.grip_force_limit_n for finger in self.ctx.hand.fingers.values()]
         self.squeeze_n = p.force_n if p.force_n is not None else sum(limits) / len(limits)
+        self.last_centre_m = None
+        self.centre_velocity_m_s = 0.0
 
     def update(self) -> Status:
         assert self.ctx is not None
@@ -201,8 +217,15 @@ class CentrePinch(TimedAction):
         fingers = hand_state(self).fingers
         first, second = FINGERS  # A on the grasp axis's + side, B on its - side
         centre_m = (fingers[first].grip_position_m - fingers[second].grip_position_m) / 2
+        period_s = 1.0 / self.ctx.rate_hz
+        if self.last_centre_m is not None:
+            velocity = (centre_m - self.last_centre_m) / period_s
+            share = period_s / (PINCH_VELOCITY_FILTER_S + period_s)
+            self.centre_velocity_m_s += share * (velocity - self.centre_velocity_m_s)
+        self.last_centre_m = centre_m
         most_n = min(p.max_split_n, self.squeeze_n / 2)  # the near finger keeps pressing
-        split_n = min(max(p.stiffness_n_m * centre_m, -most_n), most_n)
+        push_n = p.stiffness_n_m * centre_m + p.damping_n_s_m * self.centre_velocity_m_s
+        split_n = min(max(push_n, -most_n), most_n)
         self._press({first: self.squeeze_n + split_n, second: self.squeeze_n - split_n})
         self.feedback_message = (
             f"pinch centre {centre_m * 1000:+.1f} mm towards {first if centre_m >= 0 else second},"
