@@ -313,3 +313,20 @@ def test_the_seed_threshold_is_calibrated_and_saved(sensor, tmp_path):
     assert model.seed_threshold >= 2.5  # the floor: never below a good camera's noise
     loaded = PhotometricModel.load(model.save(tmp_path / "gel.npz"))
     assert loaded.seed_threshold == model.seed_threshold
+
+
+def test_a_speck_far_from_the_contact_does_not_spread_into_its_depth(sensor):
+    """Parts of a contact more than two integration margins apart are integrated apart: a
+    small part whose slopes do not close (a dot a pixel off its reference) leaves the
+    press's depth as it was and nothing between them."""
+    model, background, _, _ = sensor
+    press = ball_press(SHAPE, (45.0, 40.0), 16.0, BALL_RADIUS_MM, MM_PER_PX)
+    speck = np.zeros(SHAPE, bool)
+    speck[100:105, 140:145] = True
+    slope_x = press.slope_x + np.where(speck, 0.6, 0.0)  # one-sided: it has no way back down
+    frame = render(slope_x, press.slope_y, np.random.default_rng(4))
+    alone = model.depth(frame, background, press.contact)
+    with_speck = model.depth(frame, background, press.contact | speck)
+    np.testing.assert_allclose(with_speck[press.contact], alone[press.contact], atol=1e-6)
+    assert np.all(with_speck[:, 80:120][:60] == 0.0)  # between them, outside both windows
+    assert with_speck[speck].max() > 0.0  # the speck keeps its own (wrong) depth

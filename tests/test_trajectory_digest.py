@@ -20,15 +20,17 @@ SEEDS = range(2)
 # recorded again on 2026-12-24 when the simulated cameras came to be mounted off the
 # drawing (each finger's own, which calibration absorbs: the frames, and so the touch the
 # trees react to, differ a little): the same outcomes, card_pick seed 1 in 416 ticks
-# instead of 423; on the nominal hand without pokes
+# instead of 423; on the nominal hand without pokes. Again that day when the depth came to
+# be integrated on a window round each separate part of a contact: the same outcomes and
+# ticks (card_pick seed 1 unchanged)
 RECORDED = {
     "card_pick": {
-        0: ("success", 406, "21e1ed54ac0581b8"),
+        0: ("success", 406, "a6d7425b9e1c484d"),
         1: ("success", 416, "9f494e1f0ab70af3"),
     },
     "pen_rotate": {
-        0: ("success", 942, "f61534a87bfe0890"),
-        1: ("success", 942, "b5af7ecbeaf5d554"),
+        0: ("success", 942, "8b3eb482cde5e13f"),
+        1: ("success", 942, "05cb53c422bfdfde"),
     },
 }
 

@@ -6,8 +6,8 @@ in the image, so a small network (`network.py`) learns the mapping from ball pre
 (`contact_mask.py`), the slopes the network reads inside it from each pixel's features
 (`features.py`) with the marker dots filled (`marker_fill.py`), integrated
 (`poisson.integrate`) inside the contact only (slopes outside count as zero), in a window
-around it with zero depth on the window's border. The features, the network and the
-integration only ever see the contact's window.
+around each separate part of it with zero depth on the window's border. The features, the
+network and the integration only ever see the contact's window.
 
 Conventions:
 
@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
+import cv2
 import numpy as np
 
 from trrg_bt.sensors.calibration import store
@@ -215,21 +216,30 @@ class PhotometricModel:
         return self._integrated(self._grown_slopes(found, frame, background))
 
     def _integrated(self, slopes: _Slopes) -> tuple[np.ndarray, tuple[slice, slice] | None]:
-        """The slopes integrated on a window round them, and the window."""
+        """The slopes integrated on a window round each separate part of the contact, and
+        the window round them all.
+
+        One window round parts far apart would let a small part's error (a marker dot a
+        pixel off its reference near the patch's rim) spread over the whole window as a
+        wide shallow bump: the integration's least squares has nowhere else to put it.
+        """
         depth_mm = np.zeros(self.image_shape)
         if slopes.values is None:
             return depth_mm, None
         rows, cols = np.nonzero(slopes.inside)
+        part = _parts(slopes.inside, POISSON_MARGIN_PX)[rows, cols]
         rows += slopes.window[0].start
         cols += slopes.window[1].start
-        window = window_around(rows, cols, POISSON_MARGIN_PX, self.image_shape)
-        shape = (window[0].stop - window[0].start, window[1].stop - window[1].start)
-        slope_x, slope_y = np.zeros(shape), np.zeros(shape)
-        at = (rows - window[0].start, cols - window[1].start)
-        slope_x[at] = slopes.values[:, 0]
-        slope_y[at] = slopes.values[:, 1]
-        depth_mm[window] = integrate(slope_x * self.mm_per_px, slope_y * self.mm_per_px)
-        return depth_mm, window
+        for index in np.unique(part):
+            mine = part == index
+            window = window_around(rows[mine], cols[mine], POISSON_MARGIN_PX, self.image_shape)
+            shape = (window[0].stop - window[0].start, window[1].stop - window[1].start)
+            slope_x, slope_y = np.zeros(shape), np.zeros(shape)
+            at = (rows[mine] - window[0].start, cols[mine] - window[1].start)
+            slope_x[at] = slopes.values[mine, 0]
+            slope_y[at] = slopes.values[mine, 1]
+            depth_mm[window] += integrate(slope_x * self.mm_per_px, slope_y * self.mm_per_px)
+        return depth_mm, window_around(rows, cols, POISSON_MARGIN_PX, self.image_shape)
 
     def _slopes(self, frame, background, contact_mask, shallow=True) -> _Slopes:
         """The network's slopes on the contact, and where they are."""
@@ -288,6 +298,14 @@ class PhotometricModel:
             self.box_widths_px,
         )
         return _Slopes(contact, window, inside, forward(self.weights, features))
+
+
+def _parts(mask: np.ndarray, margin_px: int) -> np.ndarray:
+    """A label per pixel of `mask`: pixels within 2 `margin_px` of each other (so that
+    their integration windows would overlap) share one."""
+    size = 2 * margin_px + 1
+    near = cv2.dilate(mask.astype(np.uint8), np.ones((size, size), np.uint8))
+    return cv2.connectedComponents(near, connectivity=8)[1]
 
 
 class _Slopes(NamedTuple):
