@@ -17,6 +17,7 @@ from trrg_bt.runtime import launch
 from trrg_bt.runtime.runner import RunConfig, run_tree
 from trrg_bt.sensors.scan.patch_grid import PatchGrid
 from trrg_bt.sensors.scan.recording import ScanResult
+from trrg_bt.sensors.scan.samples import BAND_HALF_WIDTH_MM, KEPT_HALF_WIDTH_MM
 from trrg_bt.testing import make_backend, run_yaml
 from trrg_bt.tree.blackboard import Blackboard
 from trrg_bt.tree.builder import build
@@ -119,6 +120,21 @@ def test_each_frame_is_kept_once_with_the_roller_angle_at_its_capture(tmp_path):
             np.interp(sample.capture_time_s, times, angles), abs=1e-9
         )
     assert recording.samples[-1].roller_angle_rad > 0.5
+
+
+def test_a_sample_keeps_only_the_rows_round_the_contact_line(tmp_path):
+    result, board, sensor = run_scan(tmp_path)
+    assert result.outcome == "success", result.message
+    sample = board.get("/scan/bars/recording").samples[0]
+    rows, cols = sample.patch_shape
+    grid = PatchGrid(rows, cols)
+    first, last = grid.band_rows(KEPT_HALF_WIDTH_MM)
+    assert 0 < first < last < rows and sample.depth_mm.shape == (last - first, cols)
+    assert sample.depth_mm.dtype == np.float32 and sample.unwarped is None  # the sensor sends none
+    band = grid.band_rows(BAND_HALF_WIDTH_MM)
+    assert sample.depth_rows(*band).shape == (band[1] - band[0], cols)
+    with pytest.raises(ValueError, match="the sample kept"):
+        sample.depth_rows(0, rows)
 
 
 def test_a_roller_turning_back_starts_a_new_pass(tmp_path):

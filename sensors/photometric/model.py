@@ -222,6 +222,7 @@ class PhotometricModel:
         One window round parts far apart would let a small part's error (a marker dot a
         pixel off its reference near the patch's rim) spread over the whole window as a
         wide shallow bump: the integration's least squares has nowhere else to put it.
+        Windows of parts apart may still overlap; there their depths add (it is linear).
         """
         depth_mm = np.zeros(self.image_shape)
         if slopes.values is None:

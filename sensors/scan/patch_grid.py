@@ -55,6 +55,13 @@ class PatchGrid:
         v = self.patch_half_angle_rad - (np.asarray(row, float) + 0.5) * self.dv_rad
         return u, v
 
+    def band_rows(self, half_width_mm: float) -> tuple[int, int]:
+        """The rows [first, last) within `half_width_mm` of the contact line (v = 0)."""
+        half_rows = half_width_mm * self.px_per_mm_v
+        middle = self.rows / 2
+        first = max(0, math.floor(middle - half_rows))
+        return first, min(self.rows, math.ceil(middle + half_rows))
+
     def uv_grid(self) -> tuple[np.ndarray, np.ndarray]:
         """u and v of every pixel, rows x cols each."""
         cols, rows = np.meshgrid(np.arange(self.cols), np.arange(self.rows))

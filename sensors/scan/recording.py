@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from trrg_bt.hand_model.roller_geometry import RollerGeometry
-from trrg_bt.sensors.scan.samples import ScanSample, angle_at
+from trrg_bt.sensors.scan.patch_grid import PatchGrid
+from trrg_bt.sensors.scan.samples import KEPT_HALF_WIDTH_MM, ScanSample, angle_at
 
 SURFACE_SCAN = "surface_scan"  # the controller's name
 KINDS = ("strip", "surface")  # a flat face rolled past (card); a round one in passes (cup)
@@ -51,9 +52,9 @@ class ScanRecording:
         self.grip_widths_m.append(float(grip_width_m))
 
     def add(self, frame) -> bool:
-        """Keep `frame` (a TactileFrame of this finger) unless it was kept already or
-        carries no depth; the roller's angle at its capture is interpolated in the
-        readings. True if kept."""
+        """Keep `frame` (a TactileFrame of this finger: the rows of its patch round the
+        contact line) unless it was kept already or carries no depth; the roller's angle at
+        its capture is interpolated in the readings. True if kept."""
         if frame.sequence == self.last_sequence or frame.depth_mm is None:
             return False
         if frame.finger != self.finger:
@@ -63,8 +64,9 @@ class ScanRecording:
         angle = angle_at(times, self.roller_angles_rad, frame.capture_time_s)
         pivot = angle_at(times, self.pivots_rad, frame.capture_time_s)
         width = angle_at(times, self.grip_widths_m, frame.capture_time_s)
+        rows = PatchGrid.of(frame.depth_mm, self.geometry).band_rows(KEPT_HALF_WIDTH_MM)
         sample = ScanSample.of_frame(
-            frame, angle, pivot, self.pass_index, None if math.isnan(width) else width
+            frame, angle, pivot, self.pass_index, None if math.isnan(width) else width, rows
         )
         self.samples.append(sample)
         return True

@@ -16,10 +16,9 @@ import numpy as np
 
 from trrg_bt.hand_model.roller_geometry import RollerGeometry
 from trrg_bt.sensors.scan.patch_grid import PatchGrid
-from trrg_bt.sensors.scan.samples import ScanSample
+from trrg_bt.sensors.scan.samples import BAND_HALF_WIDTH_MM, ScanSample
 from trrg_bt.sensors.scan.sharpening import relief_mm
 
-BAND_HALF_WIDTH_MM = 3.0  # of the patch round the contact line (v = 0) each frame adds
 REFINE_ROWS = 2  # per frame, cross-correlation searches this many rows either side of the
 # roller's word (from the frame before's place: a roller that slips or misreads by a few
 # per cent is followed)
@@ -63,13 +62,13 @@ def stack_strip(
     """
     if not samples:
         raise ValueError("a scan needs at least one tactile frame")
-    shape = samples[0].depth_mm.shape
-    if any(s.depth_mm.shape != shape for s in samples):
+    shape = samples[0].patch_shape
+    if any(s.patch_shape != shape for s in samples):
         raise ValueError("the scan's frames are not all the same size")
     if band_half_width_mm <= 0:
         raise ValueError(f"band_half_width_mm must be > 0, got {band_half_width_mm}")
     grid = PatchGrid(shape[0], shape[1], geometry or RollerGeometry())
-    first, last = band_rows(grid, band_half_width_mm)
+    first, last = grid.band_rows(band_half_width_mm)
     # a roller turned by dv moves its surface one row towards -v (down the image); the
     # canvas keeps the surface still, so each frame goes up by the rows its roller turned
     # since the frame before, from where that one was placed (so a nudge carries on)
@@ -83,7 +82,7 @@ def stack_strip(
     rows_px, refinement_px = [], []
     row = float(first - top)
     for sample, step in zip(samples, steps_rows, strict=True):
-        band = sample.depth_mm[first:last].astype(np.float32)
+        band = sample.depth_rows(first, last).astype(np.float32)
         relief = relief_mm(band, grid.px_per_mm_v).astype(np.float32)
         row -= step
         nudge = canvas.best_nudge(relief, row, refine_rows) if refine_rows else 0.0
@@ -104,14 +103,6 @@ def stack_strip(
         px_per_mm_u=grid.px_per_mm_u,
         px_per_mm_v=grid.px_per_mm_v,
     )
-
-
-def band_rows(grid: PatchGrid, half_width_mm: float) -> tuple[int, int]:
-    """The rows [first, last) within `half_width_mm` of the contact line (v = 0)."""
-    half_rows = half_width_mm * grid.px_per_mm_v
-    middle = grid.rows / 2
-    first = max(0, math.floor(middle - half_rows))
-    return first, min(grid.rows, math.ceil(middle + half_rows))
 
 
 class _Canvas:
@@ -162,7 +153,7 @@ class _Canvas:
             part[inside] = np.maximum(part[inside], values[inside])
         self.count[start:stop] += inside
         if self.colour_sum is not None and sample.unwarped is not None:
-            colour, _, _ = self._placed(sample.unwarped[first:last].astype(np.float32), row)
+            colour, _, _ = self._placed(sample.image_rows(first, last).astype(np.float32), row)
             self.colour_sum[start:stop][inside] += colour[inside]
         if sample.markers_px is not None and len(sample.markers_px):
             xy = np.asarray(sample.markers_px, float)

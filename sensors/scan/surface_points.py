@@ -13,15 +13,15 @@ MIN_TOUCH_MM = 0.02  # shallower pixels are the gel's noise, not the object
 def lift_along_normal(
     depth_mm: np.ndarray,
     grid: PatchGrid,
-    rows: slice = slice(None),
+    first_row: int = 0,
     min_touch_mm: float = MIN_TOUCH_MM,
 ):
-    """The object's surface under the touched pixels of `depth_mm[rows]`: points (N x 3, m)
-    in the roller's stator frame, f(u, v) - depth n(u, v) (x towards the object at v = 0,
-    y the way a positive roller speed moves the surface, z along the axis), with the
-    pixels' (row, col) and depth (mm)."""
-    band = np.asarray(depth_mm, float)[rows]
-    first = rows.start or 0
+    """The object's surface under the touched pixels of `depth_mm`, rows of the patch from
+    `first_row` on: points (N x 3, m) in the roller's stator frame, f(u, v) - depth n(u, v)
+    (x towards the object at v = 0, y the way a positive roller speed moves the surface, z
+    along the axis), with the pixels' (row, col) in the patch and depth (mm)."""
+    band = np.asarray(depth_mm, float)
+    first = first_row
     row, col = np.nonzero(band > min_touch_mm)
     depth = band[row, col]
     row = row + first

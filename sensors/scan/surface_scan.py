@@ -21,8 +21,8 @@ from trrg_bt.sensors.scan.patch_grid import PatchGrid
 from trrg_bt.sensors.scan.ply import write_ply
 from trrg_bt.sensors.scan.recording import ScanRecording, ScanResult
 from trrg_bt.sensors.scan.rendering import render_cloud, write_png
+from trrg_bt.sensors.scan.samples import BAND_HALF_WIDTH_MM
 from trrg_bt.sensors.scan.sharpening import legible_relief
-from trrg_bt.sensors.scan.stacking import BAND_HALF_WIDTH_MM, band_rows
 from trrg_bt.sensors.scan.surface_points import lift_along_normal
 
 UNROLLED_PX_PER_MM = 8.0
@@ -100,8 +100,8 @@ def unrolled_points(recording: ScanRecording, name: str = "scan"):
         ValueError: no frame touched anything.
     """
     samples = recording.samples
-    grid = PatchGrid(samples[0].depth_mm.shape[0], samples[0].depth_mm.shape[1], recording.geometry)
-    rows = slice(*band_rows(grid, BAND_HALF_WIDTH_MM))
+    grid = PatchGrid(*samples[0].patch_shape, recording.geometry)
+    first, last = grid.band_rows(BAND_HALF_WIDTH_MM)
     radius_mm = 1000 * grid.geometry.mid_radius_m
     across, along, relief, passes = [], [], [], []
     contact = np.zeros(2)  # the contact line's place on the unrolled surface (mm)
@@ -111,7 +111,7 @@ def unrolled_points(recording: ScanRecording, name: str = "scan"):
             travel = _travel_direction(sample.pivot_rad)
             # the surface moves with the roller's: the contact runs the other way over it
             contact -= radius_mm * turned * travel
-        points, _, _, depth = lift_along_normal(sample.depth_mm, grid, rows)
+        points, _, _, depth = lift_along_normal(sample.depth_rows(first, last), grid, first)
         if not len(points):
             continue
         points_mm = points * 1000.0
