@@ -66,7 +66,7 @@ claims:
     tree: planar_reorient_open_loop.yaml
     rate_at_most: 0.2
     failures_say: dropped
-    note: "the simulator has what drops it (the base-joint zeros with the gels' errors walk the disc along the grasp axis) but on most seeds too weakly to drop it within the run (docs/simulator.md)"
+    note: "the simulator has what drops it (the base-joint zeros with the gels' errors walk the disc along the grasp axis, where the closed loop's centre_pinch holds it) but on most seeds too weakly to drop it within the run (docs/simulator.md)"
   - claim: the sphere screwed along a line at a set pitch
     source: "Changing angle between the rollers enables setting the screw pitch from zero to infinity"
     task: sphere_screw
