@@ -21,10 +21,9 @@ def lift_along_normal(
     (x towards the object at v = 0, y the way a positive roller speed moves the surface, z
     along the axis), with the pixels' (row, col) in the patch and depth (mm)."""
     band = np.asarray(depth_mm, float)
-    first = first_row
     row, col = np.nonzero(band > min_touch_mm)
     depth = band[row, col]
-    row = row + first
+    row = row + first_row
     u, v = grid.pixel_to_uv(col, row)
     geometry = grid.geometry
     points = geometry.point(u, v) - (depth / 1000.0)[:, None] * geometry.normal(u, v)
