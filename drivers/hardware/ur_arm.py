@@ -507,8 +507,12 @@ class URArm(Arm):
         ur_rtde waits for the script to finish the non-`realtime` ones (all but speedL,
         servoL and the watchdog kick). No interface is held in a local variable here or in
         the other methods that raise, so a fault's traceback does not keep it alive.
+        The links are checked just before the call: ur_rtde's receive thread rebuilds the
+        control socket while it reconnects, and a command sent then can crash the process
+        (SIGSEGV, seen once in the suite with the emulator killed mid-tick).
         """
         self._await_ready()
+        self._check_links()
         try:
             ok = getattr(self._control, command)(*args) is not False  # stopL/stopJ: None
         except RuntimeError as error:  # a link lost mid-command: ur_rtde tried to reconnect
