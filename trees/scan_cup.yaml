@@ -1,7 +1,7 @@
 # Scan a transparent cup on its turntable into a point cloud (the paper's Fig. 5D-F).
 #
-# The hand goes up towards the cup's lip and closes on it. Then, twice (the repeat's
-# num_success): the rollers roll 45 mm down the cup while the arm lowers the hand with
+# The hand goes up towards the cup's lip and closes on it. Then, scan_cycles times (twice
+# by default): the rollers roll 45 mm down the cup while the arm lowers the hand with
 # them (so nothing slips), the pivots tilt 5 deg, and the rollers roll back up with the
 # arm. The tilted rollers' surface moves a little round the cup as well as up it, so the
 # cup screws round on its turntable by traverse x tan(5 deg) / radius on every way up
@@ -9,8 +9,9 @@
 # records all along; each touched pixel is laid along the roller's normal and placed by
 # the roller's travel, the passes are aligned by cross-correlation and wrapped onto the
 # cylinder the grip measures (scans/cup.ply, the unrolled relief scans/cup.png, the
-# points' render scans/cup_cloud.png). More cycles cover more of the cup: the scene's
-# logo is within 30 deg of roller A.
+# points' render scans/cup_cloud.png). More cycles cover more of the cup (the scene's logo
+# is within 30 deg of roller A); some 60 go all the way round a 37 mm cup:
+# `trrg-run trees/scan_cup.yaml --set scan_cycles=60`.
 version: 1
 main: scan_cup
 scene: cup_turntable
@@ -26,6 +27,7 @@ blackboard:
   down_m: [0.0, 0.0, -0.045]
   up_m: [0.0, 0.0, 0.045]
   tilt_rad: 0.0873                    # 5 deg
+  scan_cycles: 2                      # each adds about 6 deg of the cup
   scan_dir: scans
 trees:
   scan_cup:
@@ -39,7 +41,7 @@ trees:
             children:
               - record_scan: {finger: A, scan: cup, new_pass_on_reverse: true}
               - repeat:
-                  num_success: 2               # cycles: each adds about 6 deg of the cup
+                  num_success: "{scan_cycles}"
                   child:
                     sequence:
                       name: down_and_up

@@ -110,18 +110,23 @@ BUILT_INS = (
     BuiltIn(
         "retry",
         "RetryUntilSuccessful",
-        lambda p: {"num_attempts": str(p["num_failures"])},
+        lambda p: {"num_attempts": _count_text(p["num_failures"])},
         lambda a: {"num_failures": _number(a.pop("num_attempts", ""))},
     ),
     BuiltIn(
         "repeat",
         "Repeat",
-        lambda p: {"num_cycles": str(p.get("num_success", -1))},
+        lambda p: {"num_cycles": _count_text(p.get("num_success", -1))},
         lambda a: {"num_success": _number(a.pop("num_cycles", ""))},
     ),
 )
 _BY_OURS = {b.ours: b for b in BUILT_INS}
 _BY_THEIRS = {b.theirs: b for b in reversed(BUILT_INS)}  # the first name is the one read back
+
+
+def _count_text(value: Any) -> str:
+    """A count as BT.CPP writes it: the number, or `{key}` for one read from the blackboard."""
+    return f"{{{value.key}}}" if hasattr(value, "key") else str(value)  # a KeyRef: its key
 
 
 def _number(text: str) -> Any:

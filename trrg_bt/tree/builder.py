@@ -17,7 +17,7 @@ from trrg_bt.errors import Location, TreeError, TreeErrors, did_you_mean
 from trrg_bt.tree.blackboard import Ref
 from trrg_bt.tree.loader import Catalogue, Document, KeyRef, NodeSpec, absolute_key
 from trrg_bt.tree.node import Action
-from trrg_bt.tree.params import ParamValueError, coerce
+from trrg_bt.tree.params import ParamValueError, coerce, param_specs
 from trrg_bt.tree.yaml_source import collector_paused
 
 
@@ -135,6 +135,7 @@ class _Builder:
         self.initial: dict[str, Any] = {}
         self.errors: list[TreeError] = []
         self._leaves: list[tuple[Action, NodeSpec]] = []
+        self._bound_controls: list[tuple[Any, NodeSpec, dict[str, Ref]]] = []
         self.read_keys: set[str] = set()  # every key a node reads or writes
         self.written_keys: set[str] = set()  # keys some node writes (outputs)
 
@@ -159,7 +160,17 @@ class _Builder:
                     values[name] = scope.resolve(values[name])
                     self.written_keys.add(values[name])
                     self.read_keys.add(values[name])
-            behaviour = control.build(spec.name, control.Params(**values), children)
+            refs = {
+                name: Ref(scope.resolve(value.key))
+                for name, value in values.items()
+                if isinstance(value, KeyRef)
+            }
+            literals = {name: value for name, value in values.items() if name not in refs}
+            self.read_keys |= {ref.key for ref in refs.values()}
+            behaviour = control.build(spec.name, control.Params(**literals), children)
+            if refs:
+                behaviour.bind(path, control.Params, literals, refs)
+                self._bound_controls.append((behaviour, spec, refs))
         self.nodes[slot] = TreeNode(path, depth, spec.type_name, behaviour)
         return behaviour
 
@@ -231,15 +242,12 @@ class _Builder:
                 if isinstance(value, KeyRef) and not value.is_absolute:
                     key = behaviour.bound_params[name].key
                     if key not in available:
-                        self.errors.append(
-                            TreeError(
-                                spec.loc,
-                                f"'{name}' reads {{{value.key}}} ({key}), which nothing sets:"
-                                " give it under 'blackboard:', with --set, or through a"
-                                " subtree port",
-                                behaviour.path,
-                            )
-                        )
+                        self.errors.append(_unset(spec, name, value, key, behaviour.path))
+        for behaviour, spec, refs in self._bound_controls:
+            for name, ref in refs.items():
+                value = spec.params[name]
+                if not value.is_absolute and ref.key not in available:
+                    self.errors.append(_unset(spec, name, value, ref.key, behaviour.bound_path))
 
     def check_bound_values(self) -> None:
         """Values known before the run (defaults, --set, port literals) must fit their params."""
@@ -254,6 +262,29 @@ class _Builder:
                     self.errors.append(
                         TreeError(spec.loc, f"value of {ref} does not fit: {error}", behaviour.path)
                     )
+        for behaviour, spec, refs in self._bound_controls:
+            if not all(ref.key in self.initial for ref in refs.values()):
+                continue
+            specs = {s.name: s for s in param_specs(behaviour.params_cls)}
+            try:
+                known = {name: coerce(specs[name], self.initial[r.key]) for name, r in refs.items()}
+                behaviour.params_cls(**behaviour.literals, **known)
+            except (ParamValueError, TypeError, ValueError) as error:
+                shown = ", ".join(str(ref) for ref in refs.values())
+                self.errors.append(
+                    TreeError(
+                        spec.loc, f"value of {shown} does not fit: {error}", behaviour.bound_path
+                    )
+                )
+
+
+def _unset(spec: NodeSpec, name: str, value: KeyRef, key: str, path: str) -> TreeError:
+    return TreeError(
+        spec.loc,
+        f"'{name}' reads {{{value.key}}} ({key}), which nothing sets: give it under"
+        " 'blackboard:', with --set, or through a subtree port",
+        path,
+    )
 
 
 def _rebase(child_path: str, old_parent: str, new_parent: str) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -9,9 +10,11 @@ from typing import Any
 import py_trees
 from py_trees.common import OneShotPolicy, Status
 
+from trrg_bt.tree.blackboard import Ref
 from trrg_bt.tree.context import RunContext
 from trrg_bt.tree.control import ControlType
-from trrg_bt.tree.params import param
+from trrg_bt.tree.node import RuntimeParamError
+from trrg_bt.tree.params import ParamValueError, coerce, param, param_specs
 
 _STATUSES = frozenset(Status)
 
@@ -43,7 +46,7 @@ class _LeanTick(py_trees.decorators.Decorator):
 
 def _lean(cls: type) -> type:
     """`cls` (a py_trees decorator using Decorator.tick) with the lean tick."""
-    return type(cls.__name__, (_LeanTick, cls), {"__doc__": cls.__doc__})
+    return type(cls.__name__, (_LeanTick, cls), {"__doc__": cls.__doc__, "__module__": __name__})
 
 
 class _ClockDecorator(_LeanTick):
@@ -168,11 +171,57 @@ def _simple(type_name: str, doc: str, cls) -> ControlType:
     return ControlType(type_name, "decorator", doc, NoParams, _wrap(cls))
 
 
+class _ReadsParams(_LeanTick):
+    """A decorator whose parameters may come from blackboard keys: read each time it starts
+    (a repeat's count set by `--set` or written by an earlier node), checked as the loader
+    checks a literal, and set on the py_trees decorator as its attribute of the same name."""
+
+    def bind(self, path: str, params_cls: type, literals: dict[str, Any], refs: dict[str, Ref]):
+        self.bound_path, self.params_cls = path, params_cls
+        self.literals, self.refs = literals, refs
+        self.blackboard = None
+
+    def setup(self, **kwargs: Any) -> None:
+        super().setup(**kwargs)
+        context = kwargs.get("context")
+        if getattr(self, "refs", None) and isinstance(context, RunContext):
+            self.blackboard = context.blackboard
+
+    def initialise(self) -> None:
+        if getattr(self, "refs", None):
+            for name, value in dataclasses.asdict(self._read()).items():
+                setattr(self, name, value)
+        super().initialise()
+
+    def _read(self) -> Any:
+        specs = {s.name: s for s in param_specs(self.params_cls)}
+        values = dict(self.literals)
+        for name, ref in self.refs.items():
+            if self.blackboard is None or ref.key not in self.blackboard:
+                raise RuntimeParamError(
+                    f"{self.bound_path}: parameter '{name}' reads blackboard key '{ref.key}',"
+                    " which nothing has written"
+                )
+            try:
+                values[name] = coerce(specs[name], self.blackboard.get(ref.key))
+            except ParamValueError as error:
+                raise RuntimeParamError(f"{self.bound_path}: from '{ref.key}': {error}") from None
+        try:
+            return self.params_cls(**values)
+        except (TypeError, ValueError) as error:
+            raise RuntimeParamError(f"{self.bound_path}: {error}") from None
+
+
+def _reads_params(cls: type) -> type:
+    """`cls` (a py_trees decorator) with the lean tick and parameters from the blackboard."""
+    return type(cls.__name__, (_ReadsParams, cls), {"__doc__": cls.__doc__, "__module__": __name__})
+
+
 class _Lean:
     """The py_trees decorators that tick through Decorator.tick, with the lean tick."""
 
-    Retry = _lean(py_trees.decorators.Retry)
-    Repeat = _lean(py_trees.decorators.Repeat)
+    Retry = _reads_params(py_trees.decorators.Retry)
+    Repeat = _reads_params(py_trees.decorators.Repeat)
     Condition = _lean(py_trees.decorators.Condition)
     Inverter = _lean(py_trees.decorators.Inverter)
     FailureIsSuccess = _lean(py_trees.decorators.FailureIsSuccess)
@@ -208,6 +257,7 @@ TYPES = (
         "run the child again after a failure, up to num_failures",
         RetryParams,
         lambda n, p, c: _pd.Retry(n, c[0], num_failures=p.num_failures),
+        bound_params=("num_failures",),
     ),
     ControlType(
         "repeat",
@@ -215,6 +265,7 @@ TYPES = (
         "run the child again after each success",
         RepeatParams,
         lambda n, p, c: _pd.Repeat(n, c[0], num_success=p.num_success),
+        bound_params=("num_success",),
     ),
     ControlType(
         "one_shot",

@@ -378,6 +378,8 @@ class _Loader:
                 parsed = self._param(specs[key], value, path)
                 if isinstance(parsed, KeyRef) and key in control.key_params:
                     node.params[key] = parsed.key  # a key either way: `{k}` or `k`
+                elif isinstance(parsed, KeyRef) and key in control.bound_params:
+                    node.params[key] = parsed  # read when the node starts
                 elif isinstance(parsed, KeyRef):
                     self.error(value.loc, f"'{key}' of a {control.kind} must be a literal", path)
                 elif parsed is not _INVALID:
