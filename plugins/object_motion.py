@@ -230,6 +230,13 @@ class HoldContactCentred(SetObjectTwist):
             0.5,
             range=(0.0, 10.0),
         )
+        rolling_on_pressed_gel: bool = param(
+            "roll on the pressed gel's radius: the rollers' rolling radius less the gel's"
+            " felt indentation (the pressed surface turns that much nearer the roller's"
+            " axis, so the nominal radius rolls the object slow by the indentation over"
+            " the radius, 1-2 % at a few newtons)",
+            False,
+        )
 
     inputs = (HAND_STATE, TACTILE_PORTS["A"], TACTILE_PORTS["B"])
     outputs = (
@@ -331,6 +338,12 @@ class HoldContactCentred(SetObjectTwist):
         if p.swing_compensation:
             angular[1] /= max(MIN_SWING_COSINE, math.cos(self.swing_rad))
         return ObjectTwist(tuple(angular), tuple(linear))
+
+    def contacts(self, state: HandState) -> dict[str, FingerContact]:
+        """Both contacts at the half-width, and with the gel's indentation if asked."""
+        d_m = self.half_width_m(state)
+        depth_m = self.indentation_m if self.params.rolling_on_pressed_gel else 0.0
+        return {finger: FingerContact(d_m, indentation_m=depth_m) for finger in FINGERS}
 
     def half_width_m(self, state: HandState) -> float:
         """The base joints' half-width plus the gel's sensed indentation."""

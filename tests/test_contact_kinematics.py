@@ -289,6 +289,22 @@ def test_the_rolling_radius_follows_the_contact_latitude():
     assert targets["A"].roller_velocity_rad_s == pytest.approx(2.0 * 0.01 / radius)
 
 
+def test_the_gels_indentation_shortens_the_rolling_radius_both_ways():
+    """A pen pressed 0.3 mm into the gel rolls on a 19.7 mm radius: the rollers turn
+    20/19.7 faster for the same spin, and the same roller speed spins it that much slower."""
+    pressed = {f: FingerContact(0.005, indentation_m=0.0003) for f in FINGERS}
+    targets = finger_commands(ObjectTwist.rotation("y", 6.0), pressed, ZERO_PIVOTS)
+    assert targets["A"].roller_velocity_rad_s == pytest.approx(6.0 * 0.005 / (R_M - 0.0003))
+    forward = object_twist({"A": 2.0, "B": 2.0}, ZERO_PIVOTS, pressed)
+    assert_twist(forward, ObjectTwist.rotation("y", 2.0 * (R_M - 0.0003) / 0.005))
+    with pytest.raises(ValueError, match="deeper than the roller"):
+        finger_commands(
+            ObjectTwist.rotation("y", 6.0),
+            {f: FingerContact(0.005, indentation_m=0.03) for f in FINGERS},
+            ZERO_PIVOTS,
+        )
+
+
 # --- the paper's per-contact equation ---------------------------------------------------
 SPHERICAL = RollerGeometry(r0_m=0.020, d0_m=0.0, length_m=0.030)
 
@@ -475,6 +491,8 @@ def test_too_fast_a_twist_says_which_finger_and_by_how_much():
         (lambda: FingerContact(math.nan), "d_m must be finite"),
         (lambda: FingerContact(-0.01), "distance"),
         (lambda: FingerContact(0.01, math.inf), "u_rad must be finite"),
+        (lambda: FingerContact(0.01, indentation_m=-1e-4), "depth into the gel"),
+        (lambda: FingerContact(0.01, indentation_m=math.nan), "indentation_m must be finite"),
     ],
 )
 def test_bad_values_are_refused(make, message):

@@ -188,17 +188,23 @@ class FingerContact:
 
     d_m: distance (m) from the object-frame origin to the contact along the grasp axis
         (the object's half-width or radius there); u_rad: the contact's latitude on the
-        roller (the sensed contact's u), which sets the rolling radius.
+        roller (the sensed contact's u), which sets the rolling radius; indentation_m: how
+        deep the object presses into the gel there, which the rolling radius loses (the
+        pressed gel's surface turns with the roller that much nearer its axis; 0: the
+        roller taken as rigid).
     """
 
     d_m: float
     u_rad: float = 0.0
+    indentation_m: float = 0.0
 
     def __post_init__(self) -> None:
         d = _finite("d_m", self.d_m)
         if d < 0:
             raise ValueError(f"d_m is a distance (object half-width), got {d}")
         _finite("u_rad", self.u_rad)
+        if _finite("indentation_m", self.indentation_m) < 0:
+            raise ValueError(f"indentation_m is a depth into the gel, got {self.indentation_m}")
 
 
 @dataclass(frozen=True)
@@ -236,13 +242,17 @@ def contact_point(finger: str, contact: FingerContact) -> np.ndarray:
 
 
 def rolling_radius_m(contact: FingerContact, geometry: RollerGeometry = DEFAULT_GEOMETRY) -> float:
-    """R_i: the roller's radius at the contact latitude (20 mm at mid-length)."""
+    """R_i: the roller's radius at the contact latitude (20 mm at mid-length), less the
+    gel's indentation there."""
     if abs(contact.u_rad) > geometry.u_max + 1e-9:
         raise ValueError(
             f"contact latitude u_rad={contact.u_rad:.4f} is off the roller "
             f"(|u| <= {geometry.u_max:.4f})"
         )
-    return float(geometry.radius_at(contact.u_rad))
+    radius = float(geometry.radius_at(contact.u_rad)) - contact.indentation_m
+    if radius <= 0.0:
+        raise ValueError(f"an indentation of {contact.indentation_m} m is deeper than the roller")
+    return radius
 
 
 def _side(finger: str) -> float:
