@@ -24,7 +24,7 @@ class ControlType:
     build: Build  # (name, params, children) -> py_trees node
     key_params: tuple[str, ...] = ()  # parameters naming blackboard keys, scope-resolved
     # parameters that may be given as `{key}`: read from the blackboard each time the node
-    # starts, as BT.CPP reads a decorator's input port (the built node's `read_param`)
+    # starts, as BT.CPP reads a decorator's input port (the built node's `bind`)
     bound_params: tuple[str, ...] = ()
 
     def param_specs(self) -> tuple[ParamSpec, ...]:

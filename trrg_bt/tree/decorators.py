@@ -176,19 +176,21 @@ class _ReadsParams(_LeanTick):
     (a repeat's count set by `--set` or written by an earlier node), checked as the loader
     checks a literal, and set on the py_trees decorator as its attribute of the same name."""
 
+    refs: dict[str, Ref] = {}  # none bound: the py_trees decorator as built
+    blackboard = None
+
     def bind(self, path: str, params_cls: type, literals: dict[str, Any], refs: dict[str, Ref]):
         self.bound_path, self.params_cls = path, params_cls
         self.literals, self.refs = literals, refs
-        self.blackboard = None
 
     def setup(self, **kwargs: Any) -> None:
         super().setup(**kwargs)
         context = kwargs.get("context")
-        if getattr(self, "refs", None) and isinstance(context, RunContext):
+        if self.refs and isinstance(context, RunContext):
             self.blackboard = context.blackboard
 
     def initialise(self) -> None:
-        if getattr(self, "refs", None):
+        if self.refs:
             for name, value in dataclasses.asdict(self._read()).items():
                 setattr(self, name, value)
         super().initialise()
