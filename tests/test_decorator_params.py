@@ -14,6 +14,7 @@ from trrg_bt.errors import TreeErrors
 from trrg_bt.hooks.manager import load_plugins
 from trrg_bt.runtime.launch import catalogue
 from trrg_bt.testing import make_backend, run_yaml
+from trrg_bt.tools.node_docs import describe_node
 from trrg_bt.tree.btcpp import to_xml
 from trrg_bt.tree.builder import build
 from trrg_bt.tree.loader import load, load_text
@@ -159,3 +160,10 @@ def test_behaviortree_cpp_export_writes_the_count_as_a_port_and_reads_it_back(tm
     path.write_text(xml)
     again = load(path, nodes)
     assert again.trees["t"].root.params == document.trees["t"].root.params
+
+
+def test_trrg_nodes_says_which_counts_may_be_keys(plugins):
+    nodes = catalogue(plugins)
+    assert "num_success may be a {key}" in describe_node("repeat", nodes, plugins)
+    assert "num_failures may be a {key}" in describe_node("retry", nodes, plugins)
+    assert "may be a {key}" not in describe_node("timeout", nodes, plugins)

@@ -63,6 +63,9 @@ def describe_node(name: str, catalogue: Catalogue, plugins: Plugins) -> str:
         structure = "children: [...]" if control.kind == "composite" else "child: {...}"
         out = [f"{name} ({control.kind}, core; takes {structure})", f"  {control.summary()}", ""]
         out.append(_table(headers, param_rows(control.param_specs())))
+        if control.bound_params:
+            named = ", ".join(control.bound_params)
+            out += ["", f"  {named} may be a {{key}}: read from the blackboard when it starts"]
         return "\n".join(out)
     if name == "subtree":
         return "subtree (core)\n  subtree: {id: <tree id>, ports: {<key>: '{outer_key}' or value}}"
