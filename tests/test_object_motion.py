@@ -10,6 +10,7 @@ import pytest
 from py_trees.common import Status
 
 from trrg_bt.drivers.sim.harness import make_sim
+from trrg_bt.hal.hand import FingerState, HandState
 from trrg_bt.hal.tactile_frame import TactileFrame
 from trrg_bt.hand_model.contact_kinematics import FingerContact, finger_commands
 from trrg_bt.hand_model.rotations import rotation_vector
@@ -63,6 +64,22 @@ def test_the_felt_long_axis_of_a_tilted_pen():
     angle = felt_axis_angle_rad("A", tilted, 0.0)
     assert abs(math.degrees(angle)) == pytest.approx(30.0, abs=1e-6)
     assert felt_axis_angle_rad("A", frame(), 0.0) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("on_pressed_gel", [False, True])
+def test_the_rollers_roll_on_the_pressed_gel_only_when_asked(on_pressed_gel):
+    """The felt indentation always adds to the half-width; with rolling_on_pressed_gel it
+    also comes off the rolling radius, so the rollers turn R / (R - depth) faster."""
+    node = HoldContactCentred(
+        name="spin",
+        params={"rotation_rad_s": (0.0, 6.0, 0.0), "rolling_on_pressed_gel": on_pressed_gel},
+    )
+    node.indentation_m = 0.0004
+    state = HandState(0.0, {f: FingerState(grip_position_m=0.005) for f in ("A", "B")})
+    contacts = node.contacts(state)
+    assert [c.d_m for c in contacts.values()] == pytest.approx([0.0054, 0.0054])
+    depth_m = 0.0004 if on_pressed_gel else 0.0
+    assert [c.indentation_m for c in contacts.values()] == [depth_m, depth_m]
 
 
 def test_translation_along_the_grasp_axis_is_refused_with_the_way_to_do_it():

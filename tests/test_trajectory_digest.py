@@ -22,16 +22,15 @@ SEEDS = range(2)
 # trees react to, differ a little): the same outcomes, card_pick seed 1 in 416 ticks
 # instead of 423; on the nominal hand without pokes. Again that day when the depth came to
 # be integrated on a window round each separate part of a contact: the same outcomes and
-# ticks (card_pick seed 1 unchanged). pen_rotate again when its rollers came to roll on the
-# pressed gel's radius (rolling_on_pressed_gel): the same outcomes and ticks
+# ticks (card_pick seed 1 unchanged)
 RECORDED = {
     "card_pick": {
         0: ("success", 406, "a6d7425b9e1c484d"),
         1: ("success", 416, "9f494e1f0ab70af3"),
     },
     "pen_rotate": {
-        0: ("success", 942, "48660d4d9fb4f4d9"),
-        1: ("success", 942, "5eb862cbc0487f0a"),
+        0: ("success", 942, "8b3eb482cde5e13f"),
+        1: ("success", 942, "05cb53c422bfdfde"),
     },
 }
 

@@ -6,8 +6,7 @@
 # pen creeps along the fingers and falls out); here the sensed contact is held at the
 # middle of both sensing patches, correcting the rolling from touch. The
 # pen's radius, which sets the roller speed for the commanded rate, is the base joints'
-# half-width plus the gel's sensed indentation, and the rollers roll on the pressed gel's
-# radius, the nominal one less that indentation.
+# half-width plus the gel's sensed indentation.
 version: 1
 main: pen_rotate
 scene: pen
@@ -33,6 +32,5 @@ trees:
             gain_1_s: "{centre_gain_1_s}"
             integral_gain_1_s2: "{centre_integral_gain_1_s2}"
             swing_compensation: true
-            rolling_on_pressed_gel: true
             duration_s: "{spin_duration_s}"
         - stop_rollers: {}
