@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import shlex
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -356,9 +357,11 @@ def test_a_factory_refusing_the_backend_stops_the_trials_before_any_run(tmp_path
 
 
 def test_json_results_and_summary_lines(capsys, tmp_path):
-    tree = write_tree(tmp_path, top="scorer: card_pick\n")
+    top = "scorer: card_pick\nblackboard: {wait_s: 0.1}\n"
+    tree = write_tree(tmp_path, top=top, body='{wait: {duration_s: "{wait_s}"}}')
     out_file = tmp_path / "r.json"
     args = [str(tree), "--seeds", "1", "--first-seed", "7", "--json", str(out_file)]
+    args += ["--set", "wait_s=0.2"]
     assert trials_main(args) == 0
     out = capsys.readouterr().out
     assert re.search(
@@ -371,6 +374,8 @@ def test_json_results_and_summary_lines(capsys, tmp_path):
     assert data["summary"]["trials"] == 1 and data["summary"]["successes"] == 0
     assert data["trials"][0]["seed"] == 7 and data["trials"][0]["outcome"] == "success"
     assert data["trials"][0]["success"] is False
+    assert data["command"] == "trrg-trials " + shlex.join(args)  # with its --set, to run again
+    assert "CPUs, Python" in data["made"]
 
 
 # --- the real task, in parallel -------------------------------------------------------------

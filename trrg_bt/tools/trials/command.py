@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import shlex
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -30,7 +31,7 @@ from trrg_bt.tools.trials.results import (
     format_summary,
 )
 from trrg_bt.tools.trials.runs import DEFAULT_TIMEOUT_S
-from trrg_bt.tools.trials.suite import SUITE_FILE
+from trrg_bt.tools.trials.suite import SUITE_FILE, made_here
 
 MAX_SETTINGS = 1000  # a grid larger than this is a typo, not a plan
 
@@ -278,6 +279,11 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         data = (
             reports[0].to_json() if not sweeping else {"settings": [r.to_json() for r in reports]}
         )
+        # what makes the runs again: the command (its --set values, the hand's options)
+        data["command"] = "trrg-trials " + shlex.join(
+            list(argv) if argv is not None else sys.argv[1:]
+        )
+        data["made"] = made_here()
         json_path.write_text(json.dumps(data, indent=2) + "\n")
         print(f"results written to {json_path}")
     sys.stdout.flush()
