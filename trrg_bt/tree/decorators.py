@@ -13,8 +13,8 @@ from py_trees.common import OneShotPolicy, Status
 from trrg_bt.tree.blackboard import Ref
 from trrg_bt.tree.context import RunContext
 from trrg_bt.tree.control import ControlType
-from trrg_bt.tree.node import RuntimeParamError
-from trrg_bt.tree.params import ParamValueError, coerce, param, param_specs
+from trrg_bt.tree.node import resolved_params
+from trrg_bt.tree.params import param
 
 _STATUSES = frozenset(Status)
 
@@ -196,22 +196,9 @@ class _ReadsParams(_LeanTick):
         super().initialise()
 
     def _read(self) -> Any:
-        specs = {s.name: s for s in param_specs(self.params_cls)}
-        values = dict(self.literals)
-        for name, ref in self.refs.items():
-            if self.blackboard is None or ref.key not in self.blackboard:
-                raise RuntimeParamError(
-                    f"{self.bound_path}: parameter '{name}' reads blackboard key '{ref.key}',"
-                    " which nothing has written"
-                )
-            try:
-                values[name] = coerce(specs[name], self.blackboard.get(ref.key))
-            except ParamValueError as error:
-                raise RuntimeParamError(f"{self.bound_path}: from '{ref.key}': {error}") from None
-        try:
-            return self.params_cls(**values)
-        except (TypeError, ValueError) as error:
-            raise RuntimeParamError(f"{self.bound_path}: {error}") from None
+        return resolved_params(
+            self.bound_path, self.params_cls, self.literals, self.refs, self.blackboard
+        )
 
 
 def _reads_params(cls: type) -> type:

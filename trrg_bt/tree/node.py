@@ -48,6 +48,29 @@ class RuntimeParamError(RuntimeError):
     """A blackboard value bound to a parameter was missing or invalid when read."""
 
 
+def resolved_params(
+    path: str, params_cls: type, literals: dict[str, Any], refs: dict[str, Ref], blackboard
+) -> Any:
+    """A node's parameters with those bound to blackboard keys read now, each checked as the
+    loader checks a literal; RuntimeParamError naming the node's path and the key if not."""
+    specs = {s.name: s for s in param_specs(params_cls)}
+    values = dict(literals)
+    for name, ref in refs.items():
+        if blackboard is None or ref.key not in blackboard:
+            raise RuntimeParamError(
+                f"{path}: parameter '{name}' reads blackboard key '{ref.key}',"
+                " which nothing has written"
+            )
+        try:
+            values[name] = coerce(specs[name], blackboard.get(ref.key))
+        except ParamValueError as error:
+            raise RuntimeParamError(f"{path}: from '{ref.key}': {error}") from None
+    try:
+        return params_cls(**values)
+    except (TypeError, ValueError) as error:
+        raise RuntimeParamError(f"{path}: {error}") from None
+
+
 class Action(py_trees.behaviour.Behaviour):
     """Base class for leaf node types contributed by plugins."""
 
@@ -183,22 +206,9 @@ class Action(py_trees.behaviour.Behaviour):
 
     def _resolve_params(self) -> Any:
         assert self.ctx is not None, "initialise() before setup()"
-        specs = {s.name: s for s in self.param_specs()}
-        values = dict(self._literals)
-        for name, ref in self._bound.items():
-            if ref.key not in self.ctx.blackboard:
-                raise RuntimeParamError(
-                    f"{self.path}: parameter '{name}' reads blackboard key '{ref.key}',"
-                    " which nothing has written"
-                )
-            try:
-                values[name] = coerce(specs[name], self.ctx.blackboard[ref.key])
-            except ParamValueError as error:
-                raise RuntimeParamError(f"{self.path}: from '{ref.key}': {error}") from None
-        try:
-            return self.Params(**values)
-        except (TypeError, ValueError) as error:
-            raise RuntimeParamError(f"{self.path}: {error}") from None
+        return resolved_params(
+            self.path, self.Params, self._literals, self._bound, self.ctx.blackboard
+        )
 
 
 class Condition(Action):
