@@ -10,8 +10,8 @@
 # the roller's travel, the passes are aligned by cross-correlation and wrapped onto the
 # cylinder the grip measures (scans/cup.ply, the unrolled relief scans/cup.png, the
 # points' render scans/cup_cloud.png). More cycles cover more of the cup (the scene's logo
-# is within 30 deg of roller A); some 60 go all the way round a 37 mm cup:
-# `trrg-run trees/scan_cup.yaml --set scan_cycles=60`.
+# is within 30 deg of roller A); 66 go all the way round seed 9's 40 mm cup:
+# `trrg-run trees/scan_cup.yaml --seed 9 --set scan_cycles=66` (docs/experiments.md).
 version: 1
 main: scan_cup
 scene: cup_turntable
