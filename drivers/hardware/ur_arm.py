@@ -4,12 +4,10 @@ tick) and `RTDEControlInterface` (commands, through the control script it upload
 Start-up, in two steps:
 
 - `open()` connects what only observes. ur_rtde's constructors block, holding the GIL,
-  for as long as a host that accepted the connection stays silent (its first protocol
-  reads have no timeout), so `open()` first asks the controller itself, with our own
-  timeout (`connect_timeout_s`): the dashboard greeting and version on 29999, an RTDE
-  protocol-version request on 30004, a connection to the script port 30003. Only a
-  controller that answered all three is handed to `RTDEReceiveInterface`, whose remaining
-  waits ur_rtde bounds itself (its receive thread gives up after 2.5 s of silence).
+  while a host that accepted the connection stays silent, so `open()` first asks the
+  controller's three ports itself within `connect_timeout_s` (`ur_probe`); only a
+  controller that answered is handed to `RTDEReceiveInterface`, whose remaining waits
+  ur_rtde bounds itself (its receive thread gives up after 2.5 s of silence).
 - `check()` verifies the robot can be controlled (Remote Control on, not protectively or
   emergency stopped, robot mode RUNNING) and only then constructs `RTDEControlInterface`,
   because that constructor uploads and starts a program on the controller; in Local
@@ -46,8 +44,6 @@ from __future__ import annotations
 
 import logging
 import math
-import socket
-import struct
 import sys
 import time
 from typing import TYPE_CHECKING
@@ -57,7 +53,13 @@ import rtde_control
 import rtde_receive
 from dashboard_client import DashboardClient
 
-from trrg_bt.drivers.hardware.ur_codes import ROBOT_MODE_RUNNING, ROBOT_MODES
+from trrg_bt.drivers.hardware.ur_codes import (
+    ROBOT_MODE_RUNNING,
+    ROBOT_MODES,
+    RUNTIME_PLAYING,
+    safety_problem,
+)
+from trrg_bt.drivers.hardware.ur_probe import probe_controller
 from trrg_bt.drivers.rate_limit import move_toward_vector
 from trrg_bt.drivers.tcp_motion import (
     MAX_STOP_DECEL_M_S2,
@@ -81,7 +83,6 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-DASHBOARD_PORT, SCRIPT_PORT, RTDE_PORT = 29999, 30003, 30004
 RECEIVE_VARIABLES = [
     "timestamp",
     "actual_TCP_pose",
@@ -99,17 +100,6 @@ RECEIVE_VARIABLES = [
 # bound, until the controller's clock has moved on this far since the last one returned.
 READY_AFTER_S = 0.008  # four 500 Hz frames of controller time
 READY_TIMEOUT_S = 0.05
-RUNTIME_PLAYING = 2
-# safety_status_bits
-NORMAL_BIT, REDUCED_BIT, PROTECTIVE_STOP_BIT, EMERGENCY_STOP_BIT = 0, 1, 2, 7
-_SAFETY_BIT_NAMES = {
-    3: "recovery mode",
-    4: "safeguard stop",
-    5: "system emergency stop",
-    6: "robot emergency stop",
-    8: "safety violation",
-    9: "safety fault",
-}
 WRIST_LIMIT_RAD = 2 * math.pi  # the UR5e's last joint turns +-360 degrees
 UR_JOINT_VELOCITY_MAX = 3.14  # ur_rtde refuses faster joint moves
 SERVO_LOOKAHEAD_S = 0.1
@@ -178,7 +168,7 @@ class URArm(Arm):
         """Connect the receive interface, after asking the controller with our timeout."""
         if self._receive is not None:
             return
-        self._probe()
+        self.polyscope_version = probe_controller(self.host, self.connect_timeout_s)
         try:
             receive = rtde_receive.RTDEReceiveInterface(
                 self.host, self.rtde_frequency_hz, RECEIVE_VARIABLES
@@ -209,7 +199,7 @@ class URArm(Arm):
                 " the network: switch the teach pendant to Remote Control (the icon at the top"
                 " right of PolyScope; enable it under Settings > System > Remote Control)"
             )
-        problem = _safety_problem(self._rx.getSafetyStatusBits())
+        problem = safety_problem(self._rx.getSafetyStatusBits())
         if problem is not None:
             raise StartupError(f"UR5e at {self.host}: {problem[0]}; {problem[1]}")
         mode = self._rx.getRobotMode()
@@ -554,7 +544,7 @@ class URArm(Arm):
                 f"UR5e at {self.host}: no new RTDE data for {now - self._stamp_seen_at:.2f} s"
                 f" (controller time stuck at {stamp:.3f} s): the controller or the network hangs"
             )
-        problem = _safety_problem(bits)
+        problem = safety_problem(bits)
         if problem is not None:
             raise DriverFault(
                 f"UR5e at {self.host}: {problem[0]}; the arm has halted. {problem[1]}"
@@ -597,51 +587,6 @@ class URArm(Arm):
         finally:
             dashboard.disconnect()
 
-    def _probe(self) -> None:
-        """Ask the dashboard, RTDE and script ports with our timeout, before ur_rtde blocks."""
-        timeout = self.connect_timeout_s
-        where = f"UR5e at {self.host}"
-        fix = (
-            "check that the controller is switched on and booted, the network cable, and that"
-            " arm.host in the hardware file is the controller's address"
-        )
-        try:
-            with socket.create_connection((self.host, DASHBOARD_PORT), timeout) as sock:
-                sock.settimeout(timeout)
-                greeting = _read_line(sock)
-                if "Universal Robots Dashboard Server" not in greeting:
-                    raise StartupError(
-                        f"{where}: port {DASHBOARD_PORT} answered {greeting!r}, not as a UR"
-                        f" dashboard server: {fix}"
-                    )
-                sock.sendall(b"PolyscopeVersion\n")
-                self.polyscope_version = _read_line(sock)
-        except OSError as error:
-            raise StartupError(
-                f"{where}: no dashboard server answers on port {DASHBOARD_PORT} within"
-                f" {timeout:g} s ({error}): {fix}"
-            ) from error
-        try:
-            with socket.create_connection((self.host, RTDE_PORT), timeout) as sock:
-                sock.settimeout(timeout)
-                sock.sendall(struct.pack(">HBH", 5, 86, 2))  # request protocol version 2
-                size, kind = struct.unpack(">HB", _read_exactly(sock, 3))
-                body = _read_exactly(sock, size - 3)
-                if kind != 86 or not body or body[0] != 1:
-                    raise StartupError(f"{where}: the controller refused RTDE protocol version 2")
-        except OSError as error:
-            raise StartupError(
-                f"{where}: RTDE (port {RTDE_PORT}) does not answer within {timeout:g} s"
-                f" ({error}): restart the controller; {fix}"
-            ) from error
-        try:
-            socket.create_connection((self.host, SCRIPT_PORT), timeout).close()
-        except OSError as error:
-            raise StartupError(
-                f"{where}: the script port {SCRIPT_PORT} does not accept connections ({error}):"
-                f" {fix}"
-            ) from error
-
 
 def _let_go(interface: object) -> None:
     """Disconnect an interface now: by its destructor if nothing else holds it (a
@@ -650,51 +595,7 @@ def _let_go(interface: object) -> None:
         interface.disconnect()  # type: ignore[attr-defined]
 
 
-def _safety_problem(bits: int) -> tuple[str, str] | None:
-    """What is wrong with the safety status bits and how to fix it, or None when normal."""
-    if bits & (1 << PROTECTIVE_STOP_BIT):
-        return (
-            f"protective stop (safety status bits 0x{bits:x})",
-            "Find and remove its cause (a collision, a limit), then unlock the protective stop"
-            " on the teach pendant (or the dashboard's 'unlock protective stop')",
-        )
-    if bits & (1 << EMERGENCY_STOP_BIT):
-        return (
-            f"emergency stop (safety status bits 0x{bits:x})",
-            "Release the emergency stop button, then reset the robot on the teach pendant",
-        )
-    for bit, name in _SAFETY_BIT_NAMES.items():
-        if bits & (1 << bit):
-            return (
-                f"{name} (safety status bits 0x{bits:x})",
-                "Clear it on the teach pendant before running",
-            )
-    if not bits & ((1 << NORMAL_BIT) | (1 << REDUCED_BIT)):
-        return (f"safety status bits 0x{bits:x} are not normal", "Check the teach pendant")
-    return None
-
-
 def _still(speed: list[float]) -> bool:
     linear = math.sqrt(sum(v * v for v in speed[:3]))
     angular = math.sqrt(sum(v * v for v in speed[3:]))
     return linear <= _LINEAR_STILL_M_S and angular <= _ANGULAR_STILL_RAD_S
-
-
-def _read_line(sock: socket.socket) -> str:
-    data = bytearray()
-    while not data.endswith(b"\n"):
-        chunk = sock.recv(1)
-        if not chunk:
-            raise ConnectionError("connection closed")
-        data += chunk
-    return data.decode("utf-8", "replace").strip()
-
-
-def _read_exactly(sock: socket.socket, count: int) -> bytes:
-    data = bytearray()
-    while len(data) < count:
-        chunk = sock.recv(count - len(data))
-        if not chunk:
-            raise ConnectionError("connection closed")
-        data += chunk
-    return bytes(data)
