@@ -37,8 +37,9 @@ from trrg_bt.errors import TreeErrors
 from trrg_bt.hooks.manager import load_plugins
 from trrg_bt.runtime.launch import catalogue
 from trrg_bt.tree.builder import build
+from trrg_bt.tree.document import Catalogue
 from trrg_bt.tree.limits import LIMITS
-from trrg_bt.tree.loader import Catalogue, load
+from trrg_bt.tree.loader import load
 from trrg_bt.tree.yaml_source import parse
 
 SIZES = (1_000, 10_000, 100_000)

@@ -12,7 +12,8 @@ from py_trees.common import Status
 from trrg_bt.errors import TreeErrors
 from trrg_bt.tree.blackboard import Ref
 from trrg_bt.tree.builder import build
-from trrg_bt.tree.loader import Catalogue, load, load_text
+from trrg_bt.tree.document import Catalogue
+from trrg_bt.tree.loader import load, load_text
 from trrg_bt.tree.node import Action, Port
 from trrg_bt.tree.params import param
 

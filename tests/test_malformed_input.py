@@ -23,8 +23,9 @@ from trrg_bt.drivers.hardware.config import HardwareSettings, load_hardware
 from trrg_bt.errors import TreeErrors
 from trrg_bt.tools.cli import tree_main, validate_main
 from trrg_bt.tree import yaml_source
+from trrg_bt.tree.document import Catalogue
 from trrg_bt.tree.limits import LIMITS, Limits
-from trrg_bt.tree.loader import Catalogue, load
+from trrg_bt.tree.loader import load
 from trrg_bt.tree.settings_file import load_settings
 
 TREES = Path(__file__).resolve().parents[1] / "trees"

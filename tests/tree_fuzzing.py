@@ -34,7 +34,7 @@ from hypothesis import strategies as st
 
 from trrg_bt.hooks import manager
 from trrg_bt.tools.cli import validate_main
-from trrg_bt.tree.loader import Catalogue
+from trrg_bt.tree.document import Catalogue
 from trrg_bt.tree.params import ParamSpec
 
 ROOT = Path(__file__).resolve().parents[1]

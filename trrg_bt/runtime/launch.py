@@ -19,7 +19,8 @@ from trrg_bt.hand_model.limits import FINGERS
 from trrg_bt.hooks.manager import Plugins, load_plugins
 from trrg_bt.runtime.runner import RunConfig, RunObserver, RunResult, run_tree
 from trrg_bt.tree.builder import BuiltTree, build
-from trrg_bt.tree.loader import Catalogue, load
+from trrg_bt.tree.document import Catalogue
+from trrg_bt.tree.loader import load
 from trrg_bt.tree.node import Action
 
 TACTILE_PREFIX = tactile_key("")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from trrg_bt.errors import UsageError, did_you_mean
 from trrg_bt.hooks.manager import Plugins
-from trrg_bt.tree.loader import Catalogue
+from trrg_bt.tree.document import Catalogue
 from trrg_bt.tree.params import ParamSpec, range_text
 
 

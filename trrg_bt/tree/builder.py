@@ -15,7 +15,8 @@ import py_trees
 
 from trrg_bt.errors import Location, TreeError, TreeErrors, did_you_mean
 from trrg_bt.tree.blackboard import Ref
-from trrg_bt.tree.loader import Catalogue, Document, KeyRef, NodeSpec, absolute_key
+from trrg_bt.tree.document import Catalogue, Document, KeyRef, NodeSpec
+from trrg_bt.tree.loader import absolute_key
 from trrg_bt.tree.node import Action
 from trrg_bt.tree.params import ParamValueError, coerce, param_specs
 from trrg_bt.tree.yaml_source import collector_paused

@@ -7,17 +7,23 @@ node path, so a tree that loads is a tree whose structure and parameters are rig
 from __future__ import annotations
 
 import re
-from collections import Counter, deque
-from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field
+from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from trrg_bt.errors import Location, TreeError, TreeErrors, brief, did_you_mean
 from trrg_bt.tree.blackboard import looks_like_ref, ref_name
-from trrg_bt.tree.control import ControlType, control_types
+from trrg_bt.tree.control import ControlType
+from trrg_bt.tree.document import Catalogue, Document, KeyRef, NodeSpec, TreeDef
 from trrg_bt.tree.limits import LIMITS, Limits
 from trrg_bt.tree.params import ParamSpec, ParamValueError, coerce
+from trrg_bt.tree.subtree_uses import (
+    expanded_size,
+    shortest_cycle,
+    trees_on_cycles,
+    used_first,
+)
 from trrg_bt.tree.units import spelled_unit, strip_unit
 from trrg_bt.tree.yaml_source import Located, ValueBudget, collector_paused, parse, read_file
 
@@ -33,65 +39,6 @@ TOP_LEVEL_KEYS = (
     "description",
 )
 NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_\-]*$")  # tree ids and node names
-
-
-@dataclass(frozen=True)
-class KeyRef:
-    """A `{key}` written in YAML, not yet resolved against a scope."""
-
-    key: str
-
-    @property
-    def is_absolute(self) -> bool:
-        return self.key.startswith("/")
-
-
-@dataclass
-class NodeSpec:
-    """One validated node, before it is turned into a py_trees behaviour."""
-
-    type_name: str
-    kind: str  # action | composite | decorator | subtree
-    name: str
-    path: str
-    loc: Location
-    params: dict[str, Any] = field(default_factory=dict)  # literal or KeyRef
-    ports: dict[str, KeyRef] = field(default_factory=dict)
-    children: list[NodeSpec] = field(default_factory=list)
-    subtree_id: str | None = None
-    subtree_ports: dict[str, Any] = field(default_factory=dict)  # literal or KeyRef
-
-
-@dataclass
-class TreeDef:
-    id: str
-    root: NodeSpec
-    loc: Location
-
-
-@dataclass
-class Document:
-    """Every tree reachable from one file, with the file's run settings."""
-
-    path: str
-    main: str
-    trees: dict[str, TreeDef]
-    scene: str | None = None
-    blackboard: dict[str, Any] = field(default_factory=dict)
-    description: str = ""
-    scorer: str | None = None  # what trrg-trials judges runs with unless --scorer
-    scorer_loc: Location | None = None  # where the file names it, for errors
-
-
-class Catalogue:
-    """The node types trees may use: plugin leaf types plus the control types."""
-
-    def __init__(self, leaves: Mapping[str, type]):
-        self.leaves = dict(leaves)
-        self.controls: dict[str, ControlType] = control_types()
-
-    def names(self) -> list[str]:
-        return sorted({*self.leaves, *self.controls, "subtree"})
 
 
 def load(path: str | Path, catalogue: Catalogue, limits: Limits = LIMITS) -> Document:
@@ -672,10 +619,10 @@ class _Loader:
                             node.path,
                         )
             uses[tree_id] = list(used)
-        on_cycles = _trees_on_cycles(uses)
+        on_cycles = trees_on_cycles(uses)
         for tree_id in self.trees:
             if tree_id in on_cycles:
-                cycle = _shortest_cycle(uses, tree_id, on_cycles[tree_id])
+                cycle = shortest_cycle(uses, tree_id, on_cycles[tree_id])
                 if len(cycle) > 12:  # the ends say where it starts and closes
                     cycle = [*cycle[:6], f"({len(cycle) - 10:,} more)", *cycle[-4:]]
                 self.error(self.trees[tree_id].loc, "subtree cycle: " + " -> ".join(cycle), tree_id)
@@ -685,8 +632,8 @@ class _Loader:
     def _check_expanded_size(self, main: str, uses: dict[str, list[str]]) -> None:
         nodes_cap = self.limits.tree_nodes + 1  # past the limit the exact count is moot
         measured: dict[str, tuple[int, int]] = {}
-        for tree_id in _used_first(uses, main):
-            measured[tree_id] = _measure(self.trees[tree_id].root, measured, nodes_cap)
+        for tree_id in used_first(uses, main):
+            measured[tree_id] = expanded_size(self.trees[tree_id].root, measured, nodes_cap)
         nodes, depth = measured[main]
         loc = self.trees[main].loc
         if nodes > self.limits.tree_nodes:
@@ -750,98 +697,3 @@ def free_keys(trees: dict[str, TreeDef], tree_id: str, catalogue: Catalogue) -> 
                 if port.name not in node.ports and not default.startswith("/"):
                     keys.add(default)
     return {k for k in keys if not k.startswith("/")}
-
-
-def _trees_on_cycles(uses: dict[str, list[str]]) -> dict[str, set[str]]:
-    """Each tree id on a cycle of subtree uses, with the ids of its strongly connected
-    component (Tarjan's algorithm, on an explicit stack: a chain of thousands of trees
-    must not exhaust Python's)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on_stack: set[str] = set()
-    on_cycles: dict[str, set[str]] = {}
-    for start in uses:
-        if start in index:
-            continue
-        index[start] = low[start] = len(index)
-        stack.append(start)
-        on_stack.add(start)
-        work = [(start, iter(uses[start]))]
-        while work:
-            tree_id, used = work[-1]
-            for other in used:
-                if other not in index:
-                    index[other] = low[other] = len(index)
-                    stack.append(other)
-                    on_stack.add(other)
-                    work.append((other, iter(uses[other])))
-                    break
-                if other in on_stack:
-                    low[tree_id] = min(low[tree_id], index[other])
-            else:
-                work.pop()
-                if work:
-                    parent = work[-1][0]
-                    low[parent] = min(low[parent], low[tree_id])
-                if low[tree_id] == index[tree_id]:
-                    component: set[str] = set()
-                    member = None
-                    while member != tree_id:
-                        member = stack.pop()
-                        on_stack.discard(member)
-                        component.add(member)
-                    if len(component) > 1 or tree_id in uses[tree_id]:
-                        on_cycles.update(dict.fromkeys(component, component))
-    return on_cycles
-
-
-def _shortest_cycle(uses: dict[str, list[str]], start: str, component: set[str]) -> list[str]:
-    """The shortest chain of subtree uses from `start` back to itself, inside its component."""
-    came_from: dict[str, str] = {}
-    queue = deque([start])
-    while queue:
-        tree_id = queue.popleft()
-        for other in uses[tree_id]:
-            if other == start:
-                chain = [tree_id]
-                while chain[-1] != start:
-                    chain.append(came_from[chain[-1]])
-                return [*reversed(chain), start]
-            if other in component and other not in came_from:
-                came_from[other] = tree_id
-                queue.append(other)
-    return [start, start]  # not reached: every member of a component is on a cycle
-
-
-def _used_first(uses: dict[str, list[str]], main: str) -> list[str]:
-    """The tree ids `main` reaches through subtrees (itself last), each after those it uses."""
-    order: list[str] = []
-    seen = {main}
-    work = [(main, iter(uses[main]))]
-    while work:
-        tree_id, used = work[-1]
-        for other in used:
-            if other not in seen:
-                seen.add(other)
-                work.append((other, iter(uses[other])))
-                break
-        else:
-            work.pop()
-            order.append(tree_id)
-    return order
-
-
-def _measure(node: NodeSpec, measured: dict[str, tuple[int, int]], cap: int) -> tuple[int, int]:
-    """(nodes, levels) of a tree's node with its subtrees expanded, `measured` holding the
-    trees it uses; the count stops growing at `cap`. A subtree use builds no node of its
-    own but is a level of the builder's recursion."""
-    if node.kind == "subtree":
-        nodes, depth = measured.get(node.subtree_id or "", (0, 0))
-        return nodes, depth + 1
-    nodes, depth = 1, 0
-    for child in node.children:
-        child_nodes, child_depth = _measure(child, measured, cap)
-        nodes = min(nodes + child_nodes, cap)
-        depth = max(depth, child_depth)
-    return nodes, depth + 1

@@ -6,7 +6,8 @@ import math
 from typing import Any
 
 from trrg_bt.tree.blackboard import REF
-from trrg_bt.tree.loader import FORMAT_VERSION, NAME, Catalogue
+from trrg_bt.tree.document import Catalogue
+from trrg_bt.tree.loader import FORMAT_VERSION, NAME
 from trrg_bt.tree.params import ParamSpec
 
 REF_PATTERN = REF.pattern
