@@ -6,9 +6,11 @@ the cylinder; judged against the cup's true surface."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from trrg_bt.drivers.sim.harness import grasp, make_sim, move_by
 from trrg_bt.drivers.sim.scorers.scan import cup_surface_in_scan_frame, score_cup_scan
@@ -22,6 +24,8 @@ from trrg_bt.sensors.scan.surface_scan import align_passes, finish_surface, unro
 from trrg_bt.sensors.tactile_sensor import TactileSensor
 
 pytestmark = pytest.mark.slow
+
+TREES = Path(__file__).resolve().parents[1] / "trees"
 
 SEED = 9  # its logo faces roller A within a degree
 SPEED_RAD_S = 0.75
@@ -123,3 +127,19 @@ def test_aligning_the_passes_finds_a_pass_misplaced_round_the_cup(cup_scan):
     found = align_passes(misplaced, along, relief, pass_of)[1]
     assert found[0] - right[0] == pytest.approx(-1.5, abs=0.25)
     assert found[1] == pytest.approx(right[1], abs=0.25)
+
+
+def test_the_tree_climbs_as_far_and_as_fast_as_the_hand_on_the_tilted_way_up():
+    """At the tilt the rollers' surface climbs by cos(tilt) of its travel: the way up turns
+    the rollers that much further and faster, or the scan, placed by their travel, creeps
+    down the cup every cycle (0.17 mm at 5 deg) while the arm brings the hand back."""
+    tree = yaml.safe_load((TREES / "scan_cup.yaml").read_text())
+    bb = tree["blackboard"]
+    radius_m = 0.020
+    cos_tilt = math.cos(bb["tilt_rad"])
+    assert -bb["down_m"][2] == pytest.approx(radius_m * bb["traverse_angle_rad"], rel=1e-3)
+    assert bb["up_m"][2] == pytest.approx(radius_m * bb["up_angle_rad"] * cos_tilt, rel=1e-3)
+    assert bb["hand_speed_m_s"] == pytest.approx(radius_m * bb["down_speed_rad_s"], rel=1e-3)
+    assert bb["hand_speed_m_s"] == pytest.approx(
+        -radius_m * bb["up_speed_rad_s"] * cos_tilt, rel=1e-3
+    )

@@ -5,7 +5,11 @@
 # them (so nothing slips), the pivots tilt 5 deg, and the rollers roll back up with the
 # arm. The tilted rollers' surface moves a little round the cup as well as up it, so the
 # cup screws round on its turntable by traverse x tan(5 deg) / radius on every way up
-# (6 deg for a 37 mm cup), and the next pass overlaps the last. Roller A's sensor
+# (6 deg for a 37 mm cup), and the next pass overlaps the last. On the way up the rollers
+# turn 1 / cos(5 deg) further and faster than on the way down, so that their surface's
+# climb matches the arm's 45 mm: turned as far as on the way down, they climbed 0.17 mm
+# less than the hand each cycle, and the scan, placed by the rollers' travel, crept down
+# the cup by that much a cycle (11 mm over the whole cup). Roller A's sensor
 # records all along; each touched pixel is laid along the roller's normal and placed by
 # the roller's travel, the passes are aligned by cross-correlation and wrapped onto the
 # cylinder the grip measures (scans/cup.ply, the unrolled relief scans/cup.png, the
@@ -21,7 +25,8 @@ blackboard:
   grip_force_n: 6.0
   to_lip_m: [0.0, 0.0, 0.025]         # from the cup's mid-height towards its lip
   down_speed_rad_s: 0.75              # 15 mm/s at the roller's middle: 0.5 mm a frame
-  up_speed_rad_s: -0.75
+  up_speed_rad_s: -0.7529             # down_speed / cos(tilt): climbs 15 mm/s at the tilt
+  up_angle_rad: 2.2587                # traverse_angle / cos(tilt): climbs 45 mm at the tilt
   hand_speed_m_s: 0.015               # the same, so the rollers do not slip on the cup
   traverse_angle_rad: 2.25            # 45 mm down the cup (20 mm roller radius): past its logo
   down_m: [0.0, 0.0, -0.045]
@@ -49,7 +54,7 @@ trees:
                         - pivot: {angle_rad: 0.0, timeout_s: 2.0}
                         - subtree: {id: traverse, ports: {speed_rad_s: "{down_speed_rad_s}", angle_rad: "{traverse_angle_rad}", offset_m: "{down_m}", hand_speed_m_s: "{hand_speed_m_s}"}}
                         - pivot: {angle_rad: "{tilt_rad}", timeout_s: 2.0}
-                        - subtree: {id: traverse, ports: {speed_rad_s: "{up_speed_rad_s}", angle_rad: "{traverse_angle_rad}", offset_m: "{up_m}", hand_speed_m_s: "{hand_speed_m_s}"}}
+                        - subtree: {id: traverse, ports: {speed_rad_s: "{up_speed_rad_s}", angle_rad: "{up_angle_rad}", offset_m: "{up_m}", hand_speed_m_s: "{hand_speed_m_s}"}}
         - stop_rollers: {}
         - pivot: {angle_rad: 0.0, timeout_s: 2.0}
         - write_scan: {scan: cup, kind: surface, output_dir: "{scan_dir}"}
