@@ -176,16 +176,22 @@ def run(rig, tree=T01, plugins=None, **options):
 
 @dataclass
 class Watch:
-    """Injects a fault once both rollers turn, then notes when each roller stands still."""
+    """Injects a fault once both rollers turn, then notes when each roller stands still.
+
+    The wait for the rollers (a run starting on a loaded machine: imports, the start-up
+    checks) has its own allowance, so that only the time after the fault is held to
+    `timeout_s`."""
 
     rig: EmulatedRig
     inject: Callable[[EmulatedRig], float | None]  # returns when it struck, if not now
     settle_s: float = 0.3
-    timeout_s: float = 10.0
+    timeout_s: float = 10.0  # from the fault to both rollers standing still
+    startup_s: float = 60.0  # for the run to start and both rollers to turn
     injected_at: float | None = None
     stopped_at: dict[str, float] = field(default_factory=dict)
     by_watchdog: dict[str, bool] = field(default_factory=dict)  # else by a command
     error: BaseException | None = None
+    injected: threading.Event = field(default_factory=threading.Event)  # or gave up
 
     def start(self) -> Watch:
         self._thread = threading.Thread(target=self._run, name="fault-watch", daemon=True)
@@ -193,7 +199,7 @@ class Watch:
         return self
 
     def join(self, run_said: str) -> None:
-        self._thread.join(self.timeout_s)
+        self._thread.join(self.startup_s + self.timeout_s)
         assert not self._thread.is_alive(), "the fault watch did not end"
         assert self.error is None, f"{self.error!r}; the run said: {run_said}"
 
@@ -208,15 +214,17 @@ class Watch:
 
     def _run(self) -> None:
         try:
-            deadline = time.monotonic() + self.timeout_s
+            deadline = time.monotonic() + self.startup_s
             while not all(self._roller(f)[0].velocity_rad_s for f in FINGERS):
                 if time.monotonic() > deadline:
-                    raise TimeoutError("the rollers never turned")
+                    raise TimeoutError(f"the rollers never turned within {self.startup_s:g} s")
                 time.sleep(0.002)
             time.sleep(self.settle_s)
             now = time.perf_counter()
             struck = self.inject(self.rig)
             self.injected_at = now if struck is None else struck
+            self.injected.set()
+            deadline = time.monotonic() + self.timeout_s
             while len(self.stopped_at) < len(FINGERS) and time.monotonic() < deadline:
                 for finger in FINGERS:
                     roller, flags = self._roller(finger)
@@ -226,6 +234,8 @@ class Watch:
                 time.sleep(0.0005)
         except BaseException as error:  # raised in the test by join()
             self.error = error
+        finally:
+            self.injected.set()
 
 
 def _dawdling(rig) -> float:
@@ -453,6 +463,9 @@ def test_ctrl_c_stops_trrg_run_in_the_safe_stop_with_one_message(rig, tmp_path, 
             return sent_at
 
         watch = Watch(rig, interrupt, timeout_s=20.0).start()
+        watch.injected.wait(watch.startup_s + 5.0)  # Ctrl-C sent (or the watch gave up)
+        if watch.injected_at is None:
+            process.kill()  # the watch's error, with what the run said, is the failure
         out, err = process.communicate(timeout=30.0)
         ended_at = time.perf_counter()
         watch.join(out + err)
