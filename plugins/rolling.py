@@ -122,7 +122,8 @@ class Pivot(TimedAction):
     @dataclass(frozen=True)
     class Params:
         angle_rad: float = param(
-            "pivot angle to reach (0: roller axis along the gripper's x)",
+            "pivot angle to reach (0: the roller's axis along frame O's y, square to the"
+            " grasp axis)",
             range=(-PIVOT_LIMIT_RAD, PIVOT_LIMIT_RAD),
         )
         finger: str = param("whose roller head turns", "both", choices=FINGER_CHOICES)
