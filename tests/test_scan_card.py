@@ -10,8 +10,9 @@ import cv2
 import numpy as np
 import pytest
 
+from trrg_bt.drivers.sim.config import CreditCardConfig
 from trrg_bt.drivers.sim.harness import grasp, make_sim
-from trrg_bt.drivers.sim.scorers.scan import score_card_scan
+from trrg_bt.drivers.sim.scorers.scan import card_line_column, card_relief_m, score_card_scan
 from trrg_bt.hal.tick_loop import tick
 from trrg_bt.sensors.scan.marker_fill import fill_markers
 from trrg_bt.sensors.scan.patch_grid import PatchGrid
@@ -134,3 +135,38 @@ def test_a_scan_needs_frames(card_scan):
         SURFACE_SCANNER.finish(empty, "strip", "unused", "card")
     with pytest.raises(ValueError, match="scan kind 'flat'"):
         SURFACE_SCANNER.finish(recording, "flat", "unused", "card")
+
+
+def _scan_of(card, missing: int, px_per_mm, cols: int = 454):
+    """A scan that felt the card's digit line, centred in its columns, all but one digit."""
+    truth, boxes = card_relief_m(card, px_per_mm)
+    relief = truth * 1000.0
+    r, c, h, w = boxes[missing]
+    relief[r : r + h, c : c + w] = 0.0
+    scan = np.zeros((200, cols), np.float32)
+    top, left = 60, cols // 2 - truth.shape[1] // 2
+    scan[top : top + truth.shape[0], left : left + truth.shape[1]] = cv2.GaussianBlur(
+        relief, (0, 0), 1.5
+    )
+    return scan
+
+
+def test_the_digits_are_read_where_the_world_put_the_line():
+    """Three digits of 1000 felt: the true line matches the scan as well one digit along,
+    where every digit is read against its neighbour's box; sought near where the world put
+    it, the three are read."""
+    card = CreditCardConfig(digits=(1, 0, 0, 0))
+    px_per_mm = (8.0, 8.0)
+    scan = _scan_of(card, 3, px_per_mm)
+    assert score_card_scan(scan, card, px_per_mm).digits_read != (1, 0, 0, None)
+    held = score_card_scan(scan, card, px_per_mm, line_column=scan.shape[1] / 2)
+    assert held.digits_read[:3] == (1, 0, 0)
+
+
+def test_the_digit_lines_column_is_its_place_along_the_scanning_roller():
+    card = CreditCardConfig(center_m=(0.4, 0.003, 0.2), yaw_rad=0.0, digits_center_m=(0.002, 0.0))
+    middle = np.array([0.4, 0.0, 0.2])
+    along_y = card_line_column(card, middle, np.array([0.0, 1.0, 0.0]), 8.0, 454)
+    assert along_y == pytest.approx(227 + 5.0 * 8.0)
+    against_y = card_line_column(card, middle, np.array([0.0, -1.0, 0.0]), 8.0, 454)
+    assert against_y == pytest.approx(227 - 5.0 * 8.0)

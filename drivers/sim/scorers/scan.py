@@ -5,8 +5,11 @@ against the card's true relief, drawn from the scene's digits at the scan's scal
 the normalised cross-correlation of the scan's relief with the true one at their best
 alignment, and the fraction of digits a template matcher reads right there (each digit's
 box matched against the ten seven-segment digits; a box whose best match correlates less
-than `DIGIT_MIN_NCC` is read as nothing). The run succeeds when at least
-`CARD_MIN_DIGITS_READ` of the digits are read right.
+than `DIGIT_MIN_NCC` is read as nothing). Along the roller the alignment is sought only
+within `LINE_SEARCH_MM` of where the world put the digit line against roller A's middle
+at the start: a scan that felt three of the four digits would otherwise match the true
+line as well one digit along, and every digit would be read against its neighbour's
+box. The run succeeds when at least `CARD_MIN_DIGITS_READ` of the digits are read right.
 
 `scan_cup`: the cup's point cloud (`/scan/cup`) against the cup's true outer surface (its
 wall facets and the logo's raised faces) put into the scan's frame from the world as it
@@ -28,6 +31,8 @@ import cv2
 import numpy as np
 
 from trrg_bt.errors import UsageError
+from trrg_bt.hand_model.contact_kinematics import roller_axis
+from trrg_bt.hand_model.rotations import rotation_matrix
 from trrg_bt.runtime.scoring import SampledScorer, Scorer, Verdict, ground_truth_of
 from trrg_bt.sensors.scan.sharpening import relief_mm
 
@@ -42,6 +47,7 @@ CARD_MIN_DIGITS_READ = 0.75
 DIGIT_MIN_NCC = 0.3
 TRUTH_MARGIN_M = 0.001  # round the digit line in the true picture
 DIGIT_SEARCH_PX = 2  # a digit's box is matched this far either way of where it should be
+LINE_SEARCH_MM = 1.0  # the digit line is sought this far either way of where the world put it
 FLAT_FRACTION = 0.05  # a window varying less than this share of the whole scan is flat
 
 
@@ -103,10 +109,27 @@ def card_relief_m(card, px_per_mm: tuple[float, float], digits=None) -> tuple[np
     return relief, boxes
 
 
+def card_line_column(card, roller_middle_m, roller_axis_world, px_per_mm_u: float, cols: int):
+    """The scan column of the middle of the card's digit line: how far along roller A's
+    axis it is from the roller's middle, at the scan's scale (the patch's columns run along
+    the roller's axis, its middle at the patch's middle)."""
+    along_m = card.digits_center_m[0]
+    line_m = np.asarray(card.center_m, float) + along_m * np.array(
+        [-np.sin(card.yaw_rad), np.cos(card.yaw_rad), 0.0]
+    )
+    off_m = float((line_m - np.asarray(roller_middle_m, float)) @ roller_axis_world)
+    return cols / 2 + off_m * 1000 * px_per_mm_u
+
+
 def score_card_scan(
-    scan_relief_mm: np.ndarray, card, px_per_mm: tuple[float, float]
+    scan_relief_mm: np.ndarray,
+    card,
+    px_per_mm: tuple[float, float],
+    line_column: float | None = None,
 ) -> CardScanScore:
-    """Compare a scan's relief picture (mm; as `write_scan` orients it) with the card's."""
+    """Compare a scan's relief picture (mm; as `write_scan` orients it) with the card's;
+    with `line_column` (`card_line_column`), the line is sought only within
+    `LINE_SEARCH_MM` of that column."""
     truth, boxes = card_relief_m(card, px_per_mm)
     scan = np.asarray(scan_relief_mm, np.float32)
     # the scan must hold the truth's picture: pad it where it is smaller
@@ -114,6 +137,11 @@ def score_card_scan(
     pad_c = max(0, truth.shape[1] - scan.shape[1] + 1)
     scan = np.pad(scan, ((pad_r, pad_r), (pad_c, pad_c)))
     match = normalised_match(scan, truth)
+    if line_column is not None:
+        # match column c puts the line's middle at scan column c + width / 2 - pad
+        middles = np.arange(match.shape[1]) + truth.shape[1] / 2 - pad_c
+        far = np.abs(middles - line_column) > LINE_SEARCH_MM * px_per_mm[0]
+        match[:, far] = -1.0
     _, ncc, _, (col0, row0) = cv2.minMaxLoc(match)
     read = []
     candidates = [
@@ -162,19 +190,33 @@ def normalised_match(image: np.ndarray, template: np.ndarray) -> np.ndarray:
 class CardScanScorer(Scorer):
     """Reads the card's scan after the run and scores it (see the module docstring)."""
 
-    def __init__(self, card, key: str = CARD_SCAN_KEY):
+    def __init__(self, card, truth, roller_center_z_m: float, key: str = CARD_SCAN_KEY):
         self.card = card
+        self.truth = truth  # the backend's ground_truth
+        self.roller_center_z_m = roller_center_z_m  # the rollers' centres, down tool z
         self.key = key
         self.score: CardScanScore | None = None
         self._detail = f"no scan at {key}: did the tree's write_scan run?"
         self._time_s: float | None = None
+        self._roller: tuple[np.ndarray, np.ndarray] | None = None  # A's middle, axis (world)
+
+    def on_start(self, run) -> None:
+        """Where roller A's middle is and which way its axis points, before the feed."""
+        world = self.truth()
+        tool = rotation_matrix(world.tcp_pose.rotation_rad)
+        axis = tool @ roller_axis("A", world.fingers["A"].pivot_rad)
+        middle = world.tcp_pose.position_m + tool @ np.array([0.0, 0.0, self.roller_center_z_m])
+        self._roller = (middle, axis)
 
     def on_end(self, run, result) -> None:
         scan = run.context.blackboard.get(self.key)
         if scan is None:
             return
         relief = relief_mm(scan.depth_mm, scan.px_per_mm[1])
-        self.score = score_card_scan(relief, self.card, scan.px_per_mm)
+        column = None
+        if self._roller is not None:
+            column = card_line_column(self.card, *self._roller, scan.px_per_mm[0], relief.shape[1])
+        self.score = score_card_scan(relief, self.card, scan.px_per_mm, column)
         self._detail = self.score.detail()
         self._time_s = run.now_s
 
@@ -187,9 +229,9 @@ class CardScanScorer(Scorer):
 
 def scan_card_scorer(tree, backend) -> CardScanScorer:
     """The `scan_card` scorer for a run of `tree` on `backend` (the simulator only)."""
-    ground_truth_of(backend, "scan_card")
+    truth = ground_truth_of(backend, "scan_card")
     card = _scene_object(backend, "scan_card", "CreditCardConfig", "credit_card")
-    return CardScanScorer(card)
+    return CardScanScorer(card, truth, backend.config.hand.roller_center_z_m)
 
 
 def _scene_object(backend, scorer: str, config_type: str, scene: str):
