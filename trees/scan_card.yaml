@@ -6,17 +6,18 @@
 # sensor records; each frame's band round the contact line is stacked where the roller's
 # angle says the card has moved, refined by cross-correlation, the markers filled and the
 # relief sharpened into one picture (scans/card.png, with the raw and filled stacks, a
-# height-field point cloud and its render beside it). A firm grip (the base joints closed
-# on the mid-plane at a force limit) presses the digits far enough into the gel: the
-# rollers are barrels (20 mm radius at mid-length, 16 mm at the ends), and a flat face
-# only touches them near their middle.
+# height-field point cloud and its render beside it). The rollers are barrels (20 mm
+# radius at mid-length, 16 mm at the ends), so a flat face only touches them near their
+# middle: the harder they press, the more of the digit line the gel feels (12 N presses
+# it 0.8 mm and the digits are felt some 12 mm either side of the deepest point; the 4-7
+# N that a grasp by width left on the 0.8 mm card, 8-10 mm).
 version: 1
 main: scan_card
 scene: credit_card
 scorer: scan_card   # the picture against the card's true relief: correlation, digits read
 description: feed a credit card between the rollers while roller A's sensor stacks a picture of its embossed digits
 blackboard:
-  grip_force_n: 8.0
+  grip_force_n: 12.0        # 0.8 mm into the 1.5 mm gel
   feed_speed_rad_s: 0.3     # 6 mm/s at the roller's middle: 0.2 mm of card per camera frame
   feed_angle_rad: 0.9       # 18 mm: every digit line the scene draws passes the contact line
   scan_dir: scans
@@ -24,10 +25,8 @@ trees:
   scan_card:
     sequence:
       children:
-        # closed on the mid-plane at most grip_force_n: a card 0.8 mm thick is between the
-        # rollers before they press on it, so the grasp is done by width and the press
-        # given time to build
-        - grasp: {force_n: "{grip_force_n}", width_m: 0.0, width_tolerance_m: 0.003, timeout_s: 2.0}
+        # each finger closes until it presses grip_force_n; the press is given time to build
+        - grasp: {force_n: "{grip_force_n}", timeout_s: 2.0}
         - wait: {duration_s: 0.5}
         - parallel:
             name: feed_while_scanning
