@@ -3,6 +3,7 @@ judge runs from ground truth rather than from the tree's own outcome."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import shlex
@@ -30,6 +31,7 @@ from trrg_bt.hooks.specs import hookimpl
 from trrg_bt.runtime.launch import LaunchOptions, launch, load_tree
 from trrg_bt.runtime.scoring import SampledScorer
 from trrg_bt.tools.trials import format_summary, run_trials, trials_main, wilson_interval
+from trrg_bt.tools.trials.results import TrialsSummary
 
 ROOT = Path(__file__).parents[1]
 CARD_PICK = str(ROOT / "trees" / "card_pick.yaml")
@@ -425,3 +427,23 @@ def test_card_pick_trials_in_two_worker_processes(tmp_path):
     assert [t["seed"] for t in data["trials"]] == [0, 1]
     assert data["summary"]["successes"] == successes
     assert "Traceback" not in done.stderr
+
+
+def test_successes_a_scorer_does_not_time_are_not_called_none():
+    """A scan is judged once it is finished: its scorer times no success."""
+    untimed = TrialsSummary(
+        trials=3,
+        successes=2,
+        rate=2 / 3,
+        interval_95=wilson_interval(2, 3),
+        time_to_success_median_s=None,
+        time_to_success_min_s=None,
+        time_to_success_max_s=None,
+        tree_successes=3,
+        overruled_seeds=(1,),
+        errors=0,
+    )
+    lines = format_summary(untimed)
+    assert lines[1] == ("time to success: not timed (2 successes; the scorer gives no time)")
+    none = dataclasses.replace(untimed, successes=0, rate=0.0, interval_95=wilson_interval(0, 3))
+    assert format_summary(none)[1] == "time to success: no successes"

@@ -172,7 +172,12 @@ def format_summary(summary: TrialsSummary) -> list[str]:
         f"success rate: {summary.successes}/{summary.trials} = {summary.rate:.0%}"
         f" (95% Wilson interval {low:.0%} to {high:.0%})"
     ]
-    if summary.time_to_success_median_s is None:
+    if summary.time_to_success_median_s is None and summary.successes:
+        noun = "success" if summary.successes == 1 else "successes"
+        lines.append(
+            f"time to success: not timed ({summary.successes} {noun}; the scorer gives no time)"
+        )
+    elif summary.time_to_success_median_s is None:
         lines.append("time to success: no successes")
     else:
         noun = "success" if summary.successes == 1 else "successes"
