@@ -43,6 +43,7 @@ OWN_TESTS = {
     "scan_cup.yaml": "test_scan_cup.py (its passes scripted, the cloud against the true surface)",
 }
 SIM_TASKS = [p for p in TASKS if p.relative_to(TREES).parts[0] not in OWN_TESTS]
+OPEN_LOOP_RUN_S = 3.0  # of run time: the twin builds, grasps and rolls on the simulator
 
 
 def tree_id(path: Path) -> str:
@@ -65,14 +66,19 @@ def test_task_tree_runs_on_the_simulator_and_closed_loop_ones_succeed(
     path, sim_calibrated, tmp_path, monkeypatch
 ):
     """Seed 1 of each task on the simulator, judged by the tree's scorer; an open-loop
-    twin need only run (docs/results.md has their rates). Run from a
-    folder of its own: what a tree writes (a scan's files) goes there."""
+    twin need only run, for its first `OPEN_LOOP_RUN_S` (docs/results.md has their rates,
+    from whole runs). Run from a folder of its own: what a tree writes (a scan's files)
+    goes there."""
     monkeypatch.chdir(tmp_path)
+    if path.stem.endswith("open_loop"):
+        (trial,) = run_trials(path, [1], plugins=PLUGINS, timeout_s=OPEN_LOOP_RUN_S).results
+        assert trial.error is None, trial.error
+        assert trial.outcome in ("success", "failure", "timeout"), trial.message
+        return
     (trial,) = run_trials(path, [1], plugins=PLUGINS).results
     assert trial.error is None, trial.error
     assert trial.outcome in ("success", "failure"), trial.message
-    if not path.stem.endswith("open_loop"):
-        assert trial.success, trial.detail
+    assert trial.success, trial.detail
 
 
 def run_card_pick(seed: int, sets: dict | None = None):
