@@ -444,6 +444,6 @@ def test_successes_a_scorer_does_not_time_are_not_called_none():
         errors=0,
     )
     lines = format_summary(untimed)
-    assert lines[1] == ("time to success: not timed (2 successes; the scorer gives no time)")
+    assert lines[1] == "time to success: not timed (2 successes; the scorer gives no time)"
     none = dataclasses.replace(untimed, successes=0, rate=0.0, interval_95=wilson_interval(0, 3))
     assert format_summary(none)[1] == "time to success: no successes"
