@@ -216,6 +216,13 @@ class HoldContactCentred(SetObjectTwist):
             " its surface slower by cos(a)), so it still turns at the commanded rate",
             False,
         )
+        swing_cosine_power: float = param(
+            "with swing_compensation: roll 1/cos(a)^power faster. 1 is the free pen's"
+            " kinematics; a pen that slips round as well as along the rollers once swung"
+            " (the simulated pen: docs/results_notes.md) needs more",
+            1.0,
+            range=(1.0, 4.0),
+        )
         rotation_from: str = param(
             "what the object's rotation is taken from: 'rigid', the no-slip map with the"
             " contacts fixed mid-roller (the rollers' speed for the rate, open loop on it);"
@@ -336,7 +343,8 @@ class HoldContactCentred(SetObjectTwist):
         linear[1:] += self.centring.correction_m_s()
         angular = np.array(p.rotation_rad_s, float) * self.rate_scale
         if p.swing_compensation:
-            angular[1] /= max(MIN_SWING_COSINE, math.cos(self.swing_rad))
+            cosine = max(MIN_SWING_COSINE, math.cos(self.swing_rad))
+            angular[1] /= cosine**p.swing_cosine_power
         return ObjectTwist(tuple(angular), tuple(linear))
 
     def contacts(self, state: HandState) -> dict[str, FingerContact]:

@@ -14,6 +14,7 @@ from trrg_bt.hal.hand import FingerState, HandState
 from trrg_bt.hal.tactile_frame import TactileFrame
 from trrg_bt.hand_model.contact_kinematics import FingerContact, finger_commands
 from trrg_bt.hand_model.rotations import rotation_vector
+from trrg_bt.plugins.controllers import PICentringLoop
 from trrg_bt.plugins.object_motion import (
     HoldContactCentred,
     SetObjectTwist,
@@ -80,6 +81,30 @@ def test_the_rollers_roll_on_the_pressed_gel_only_when_asked(on_pressed_gel):
     assert [c.d_m for c in contacts.values()] == pytest.approx([0.0054, 0.0054])
     depth_m = 0.0004 if on_pressed_gel else 0.0
     assert [c.indentation_m for c in contacts.values()] == [depth_m, depth_m]
+
+
+@pytest.mark.parametrize(
+    ("compensation", "power", "factor"),
+    [(False, 2.0, 1.0), (True, 1.0, 1 / math.cos(0.5)), (True, 2.0, 1 / math.cos(0.5) ** 2)],
+)
+def test_a_swung_pen_is_rolled_faster_by_the_cosine_to_the_power_asked(compensation, power, factor):
+    """Swung 0.5 rad off the rollers' axes, the commanded spin about y is divided by
+    cos(0.5)^power with swing_compensation, left alone without it; beyond 60 deg the
+    factor stops growing."""
+    node = HoldContactCentred(
+        name="spin",
+        params={
+            "rotation_rad_s": (0.0, 6.0, 0.0),
+            "swing_compensation": compensation,
+            "swing_cosine_power": power,
+        },
+    )
+    node.centring, node.rate_scale = PICentringLoop(0.0, 0.0, 0.01), 1.0
+    node.swing_rad = 0.5
+    assert node.object_twist(None).angular_rad_s[1] == pytest.approx(6.0 * factor)
+    node.swing_rad = 1.4
+    capped = 0.5 ** (-power) if compensation else 1.0
+    assert node.object_twist(None).angular_rad_s[1] == pytest.approx(6.0 * capped)
 
 
 def test_translation_along_the_grasp_axis_is_refused_with_the_way_to_do_it():
