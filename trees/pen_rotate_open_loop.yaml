@@ -9,7 +9,7 @@ scorer: pen_rotate
 description: pen_rotate.yaml with tactile feedback off (the open-loop twin)
 blackboard:
   grip_force_n: 5.0
-  lift_offset_m: [0.0, 0.0, 0.05]   # clear of the posts as the pen swings about the grasp axis
+  lift_offset_m: [0.0, 0.0, 0.08]   # clear of the posts as the pen swings about the grasp axis
   spin_rad_s: [0.0, 6.0, 0.0]
   spin_duration_s: 8.0
 trees:
