@@ -19,6 +19,7 @@ hold its rate there.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -223,6 +224,13 @@ class HoldContactCentred(SetObjectTwist):
             1.0,
             range=(1.0, 4.0),
         )
+        swing_median_s: float = param(
+            "with swing_compensation: compensate the median of the swings felt over this"
+            " long, not the last one (a frame of a bouncing pen can read its axis 60 deg off"
+            " for 30 ms, and 1/cos^2 of that runs the rollers 4x for as long); 0: the last",
+            0.2,
+            range=(0.0, 2.0),
+        )
         rotation_from: str = param(
             "what the object's rotation is taken from: 'rigid', the no-slip map with the"
             " contacts fixed mid-roller (the rollers' speed for the rate, open loop on it);"
@@ -256,6 +264,8 @@ class HoldContactCentred(SetObjectTwist):
     centring: CentringLoop
     axis_angle_rad: float  # the felt long axis about frame O's x, from its y
     swing_rad: float  # ... and from the rollers' axes
+    recent_swings: deque[tuple[float, float]]  # (time s, swing rad) over swing_median_s
+    compensated_swing_rad: float  # their median: the swing the rollers compensate
     last_contact_s: float
     indentation_m: float
     felt_rotation: FeltRotation
@@ -272,6 +282,8 @@ class HoldContactCentred(SetObjectTwist):
         self.indentation_m = 0.0
         self.axis_angle_rad = 0.0
         self.swing_rad = 0.0
+        self.recent_swings = deque()
+        self.compensated_swing_rad = 0.0
         self.last_contact_s = self.elapsed_s()
         self.felt_rotation = FeltRotation()
         self.felt_rotation_rad_s = None
@@ -311,11 +323,19 @@ class HoldContactCentred(SetObjectTwist):
             for f, frame in frames.items()
         ]
         self.swing_rad = float(np.mean(swings))
+        self.compensated_swing_rad = self.median_swing_rad(now_s)
         self.write("object_axis_rad", self.axis_angle_rad)
         if p.rotation_from == "touch":
             self.feel_rotation(state, frames)
             self.trim_rate()
         return None
+
+    def median_swing_rad(self, now_s: float) -> float:
+        """The median of the swings felt over the last `swing_median_s` (this one too)."""
+        self.recent_swings.append((now_s, self.swing_rad))
+        while self.recent_swings[0][0] < now_s - self.params.swing_median_s:
+            self.recent_swings.popleft()
+        return float(np.median([swing for _, swing in self.recent_swings]))
 
     def feel_rotation(self, state: HandState, frames: dict[str, TactileFrame]) -> None:
         """The object's rotation from the contacts' motion (its curvature: flat along the
@@ -343,7 +363,7 @@ class HoldContactCentred(SetObjectTwist):
         linear[1:] += self.centring.correction_m_s()
         angular = np.array(p.rotation_rad_s, float) * self.rate_scale
         if p.swing_compensation:
-            cosine = max(MIN_SWING_COSINE, math.cos(self.swing_rad))
+            cosine = max(MIN_SWING_COSINE, math.cos(self.compensated_swing_rad))
             angular[1] /= cosine**p.swing_cosine_power
         return ObjectTwist(tuple(angular), tuple(linear))
 

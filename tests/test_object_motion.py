@@ -4,6 +4,7 @@ and on the simulator, the pen they spin."""
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 import pytest
@@ -100,11 +101,28 @@ def test_a_swung_pen_is_rolled_faster_by_the_cosine_to_the_power_asked(compensat
         },
     )
     node.centring, node.rate_scale = PICentringLoop(0.0, 0.0, 0.01), 1.0
-    node.swing_rad = 0.5
+    node.compensated_swing_rad = 0.5
     assert node.object_twist(None).angular_rad_s[1] == pytest.approx(6.0 * factor)
-    node.swing_rad = 1.4
+    node.compensated_swing_rad = 1.4
     capped = 0.5 ** (-power) if compensation else 1.0
     assert node.object_twist(None).angular_rad_s[1] == pytest.approx(6.0 * capped)
+
+
+def test_one_misread_frame_does_not_move_the_swing_compensated():
+    """Felt swings of 0.3 rad every 10 ms, then 3 ticks of one frame read 1.1 rad off: the
+    median over 0.2 s stays at 0.3, and over 0 s it is the last swing felt."""
+    node = HoldContactCentred(name="spin", params={"rotation_rad_s": (0.0, 6.0, 0.0)})
+    node.recent_swings = deque()
+    felt = [0.3] * 20 + [1.1] * 3 + [0.3] * 2
+    compensated = []
+    for tick, swing in enumerate(felt):
+        node.swing_rad = swing
+        compensated.append(node.median_swing_rad(tick * 0.01))
+    assert compensated == pytest.approx([0.3] * len(felt))
+    assert len(node.recent_swings) == 21  # the samples of the last 0.2 s
+    node.params = HoldContactCentred.Params(rotation_rad_s=(0.0, 6.0, 0.0), swing_median_s=0.0)
+    node.swing_rad = 1.1
+    assert node.median_swing_rad(len(felt) * 0.01) == pytest.approx(1.1)
 
 
 def test_translation_along_the_grasp_axis_is_refused_with_the_way_to_do_it():

@@ -22,15 +22,16 @@ SEEDS = range(2)
 # trees react to, differ a little): the same outcomes, card_pick seed 1 in 416 ticks
 # instead of 423; on the nominal hand without pokes. Again that day when the depth came to
 # be integrated on a window round each separate part of a contact: the same outcomes and
-# ticks (card_pick seed 1 unchanged)
+# ticks (card_pick seed 1 unchanged). Again on 2026-12-24 when pen_rotate.yaml came to lift
+# the pen 80 mm (60 ticks more) and roll it 1/cos(swing)^2 faster: the same outcomes
 RECORDED = {
     "card_pick": {
         0: ("success", 406, "a6d7425b9e1c484d"),
         1: ("success", 416, "9f494e1f0ab70af3"),
     },
     "pen_rotate": {
-        0: ("success", 942, "8b3eb482cde5e13f"),
-        1: ("success", 942, "05cb53c422bfdfde"),
+        0: ("success", 1002, "35f4a47477ff35c5"),
+        1: ("success", 1002, "982a6098cfce548c"),
     },
 }
 
