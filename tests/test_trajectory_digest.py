@@ -23,15 +23,16 @@ SEEDS = range(2)
 # instead of 423; on the nominal hand without pokes. Again that day when the depth came to
 # be integrated on a window round each separate part of a contact: the same outcomes and
 # ticks (card_pick seed 1 unchanged). Again on 2026-12-24 when pen_rotate.yaml came to lift
-# the pen 80 mm (60 ticks more) and roll it 1/cos(swing)^2 faster: the same outcomes
+# the pen 80 mm (60 ticks more) and roll it 1/cos(swing)^2 faster, the median
+# of the swings felt over 0.2 s: the same outcomes
 RECORDED = {
     "card_pick": {
         0: ("success", 406, "a6d7425b9e1c484d"),
         1: ("success", 416, "9f494e1f0ab70af3"),
     },
     "pen_rotate": {
-        0: ("success", 1002, "35f4a47477ff35c5"),
-        1: ("success", 1002, "982a6098cfce548c"),
+        0: ("success", 1002, "bc87b0cd25a97f32"),
+        1: ("success", 1002, "e57d0fd235dd8698"),
     },
 }
 
