@@ -43,12 +43,12 @@ claims:
     source: "Cylindrical object rotation: the controller is robust even in the presence of external disturbances"
     task: pen_rotate
     rate_at_least: 0.95
-    note: "most failures are hands whose pivot zeros are off in opposite senses: the crossed rollers screw the pen along its axis, it tilts as its centre of mass leaves the grasp, spins 5-7 % slow, and a poke drops it (docs/results_notes.md)"
+    note: "the rollers turn 1/cos^2 of the felt swing faster, the median of 0.2 s of it; the one failure, seed 69, has one 0.5 s window 12 % fast (docs/results_notes.md)"
   - claim: the contact's principal axis gives the pen's long axis
     source: "the principal axis indicates the long axis of the pen"
     task: pen_axis
     rate_at_least: 0.95
-    note: "the axis is misjudged in 4 runs of 50; the other failures are the pen's spin (above)"
+    note: "seeds 50-99 only; on some hands the felt axis runs 3-7 deg off the true one, and on the nominal hand finger B alone reads a pen at rest 2 deg off, its photometric model giving slopes where the colour has not changed (found, not yet mended; docs/results_notes.md)"
   - claim: planar objects of unknown outline kept spinning
     source: "Planar object reorientation: the control method can adapt to complex and unknown 2D geometries"
     task: planar_reorient

@@ -217,8 +217,8 @@ class HoldContactCentred(SetObjectTwist):
             " its surface slower by cos(a)), so it still turns at the commanded rate",
             False,
         )
-        swing_cosine_power: float = param(
-            "with swing_compensation: roll 1/cos(a)^power faster. 1 is the free pen's"
+        swing_cosine_exponent: float = param(
+            "with swing_compensation: roll 1/cos(a)^exponent faster. 1 is the free pen's"
             " kinematics; a pen that slips round as well as along the rollers once swung"
             " (the simulated pen: docs/results_notes.md) needs more",
             1.0,
@@ -364,7 +364,7 @@ class HoldContactCentred(SetObjectTwist):
         angular = np.array(p.rotation_rad_s, float) * self.rate_scale
         if p.swing_compensation:
             cosine = max(MIN_SWING_COSINE, math.cos(self.compensated_swing_rad))
-            angular[1] /= cosine**p.swing_cosine_power
+            angular[1] /= cosine**p.swing_cosine_exponent
         return ObjectTwist(tuple(angular), tuple(linear))
 
     def contacts(self, state: HandState) -> dict[str, FingerContact]:

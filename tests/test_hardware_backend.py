@@ -239,8 +239,10 @@ class Watch:
 
 
 def _dawdling(rig) -> float:
-    """The tree's dawdle node is the fault: wait until it begins, return when it did."""
-    deadline = time.monotonic() + 5.0
+    """The tree's dawdle node is the fault: wait until it begins, return when it did (it
+    begins half a second of run time after the rollers turn, which on a loaded machine
+    can take several seconds of wall time)."""
+    deadline = time.monotonic() + 30.0
     while Dawdle.began_at is None:
         if time.monotonic() > deadline:
             raise TimeoutError("the dawdle node never dawdled")

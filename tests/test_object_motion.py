@@ -97,7 +97,7 @@ def test_a_swung_pen_is_rolled_faster_by_the_cosine_to_the_power_asked(compensat
         params={
             "rotation_rad_s": (0.0, 6.0, 0.0),
             "swing_compensation": compensation,
-            "swing_cosine_power": power,
+            "swing_cosine_exponent": power,
         },
     )
     node.centring, node.rate_scale = PICentringLoop(0.0, 0.0, 0.01), 1.0

@@ -20,7 +20,7 @@ blackboard:
   spin_rad_s: [0.0, 6.0, 0.0]   # about the pen's axis, y of frame O
   spin_duration_s: 8.0
   centre_gain_1_s: 2.0          # correcting velocity per metre the contact is off centre
-  swing_cosine_power: 2.0       # the simulated pen's spin falls as cos^2 of its swing
+  swing_cosine_exponent: 2.0    # the simulated pen's spin falls as cos^2 of its swing
   centre_integral_gain_1_s2: 2.0  # at 4 and 4 the trims dipped the spin past 10 % (17/20)
 trees:
   pen_rotate:
@@ -35,6 +35,6 @@ trees:
             gain_1_s: "{centre_gain_1_s}"
             integral_gain_1_s2: "{centre_integral_gain_1_s2}"
             swing_compensation: true
-            swing_cosine_power: "{swing_cosine_power}"
+            swing_cosine_exponent: "{swing_cosine_exponent}"
             duration_s: "{spin_duration_s}"
         - stop_rollers: {}

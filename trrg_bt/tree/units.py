@@ -30,6 +30,7 @@ SUFFIX_UNITS: dict[str, str] = {
     "_px": "px",
     "_a": "A",
     "_ratio": "1",  # dimensionless: a multiple of another value
+    "_exponent": "1",  # dimensionless: the power a value is raised to
     "_1_s2": "1/s^2",  # a gain: per second squared
     "_1_s": "1/s",  # a gain or a rate: per second
 }
