@@ -323,7 +323,8 @@ class HoldContactCentred(SetObjectTwist):
             for f, frame in frames.items()
         ]
         self.swing_rad = float(np.mean(swings))
-        self.compensated_swing_rad = self.median_swing_rad(now_s)
+        if p.swing_compensation:
+            self.compensated_swing_rad = self.median_swing_rad(now_s)
         self.write("object_axis_rad", self.axis_angle_rad)
         if p.rotation_from == "touch":
             self.feel_rotation(state, frames)
