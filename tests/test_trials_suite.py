@@ -14,7 +14,7 @@ from outside_plugin import environment_with, install_plugin
 
 from trrg_bt.errors import TreeErrors
 from trrg_bt.tools.trials.command import trials_main
-from trrg_bt.tools.trials.results import TrialResult, TrialsReport
+from trrg_bt.tools.trials.results import TrialResult, TrialsReport, judged_by
 from trrg_bt.tools.trials.suite import (
     Row,
     RowChoice,
@@ -24,6 +24,7 @@ from trrg_bt.tools.trials.suite import (
     failure_kinds,
     judge_claims,
     load_suite,
+    shared_runs,
     suite_rows,
 )
 
@@ -48,11 +49,22 @@ class Judge(Scorer):
         return Verdict(True, self.d, "held")
 
 
+class Strict(Judge):
+    def verdict(self):
+        if self.seed == 0:
+            return Verdict(False, None, "held crooked")
+        return super().verdict()
+
+
 @hookimpl
 def trrg_register_scorers(scorers):
     scorers.add(
         "judge",
         lambda tree, backend: Judge(backend.options.seed, tree.initial_blackboard["/d"]),
+    )
+    scorers.add(
+        "strict",
+        lambda tree, backend: Strict(backend.options.seed, tree.initial_blackboard["/d"]),
     )
 """
 TREE = "version: 1\nmain: t\nscorer: judge\nblackboard: {{d: {d}}}\ntrees:\n  t: {{wait: {{duration_s: '{{d}}'}}}}\n"
@@ -148,6 +160,66 @@ def test_all_runs_each_tree_on_the_same_seeds_and_writes_the_tables(lab, tmp_pat
     assert "| `closed.yaml` | 4/4 = 100 % (51-100 %) |" in text
 
 
+def test_two_tasks_judging_one_tree_share_its_runs(lab, tmp_path):
+    """A tree two tasks judge by their own scorers runs once per seed, both scorers
+    watching each run; --open-loop-only runs the twins alone."""
+    site, _ = lab
+    suite = tmp_path / "shared.yaml"
+    suite.write_text(
+        "version: 1\ntrees_folder: trees\ntasks:\n"
+        "  - {task: spin, closed_loop: closed.yaml, open_loop: [open.yaml]}\n"
+        "  - {task: straight, closed_loop: closed.yaml, scorer: strict}\n"
+    )
+    saved = tmp_path / "shared.json"
+    done = subprocess.run(
+        [BIN / "trrg-trials", "--all", str(suite), "--backend", "mock", "--seeds", "3"]
+        + ["--closed-loop-only", "--json", str(saved)],
+        env=environment_with(site),
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.count("\n## spin") == 1 and "## straight" not in done.stdout
+    assert "## spin: closed.yaml, judged as spin and as straight" in done.stdout
+    rows = {row["task"]: row for row in json.loads(saved.read_text())["rows"]}
+    assert [row["scorer"] for row in rows.values()] == ["judge", "strict"]
+    spin, straight = rows["spin"]["trials"], rows["straight"]["trials"]
+    assert [t["success"] for t in spin] == [True, False, True]
+    assert [t["success"] for t in straight] == [False, False, True]
+    assert straight[0]["detail"] == "held crooked" and straight[1]["detail"].startswith("spun")
+    assert [t["wall_time_s"] for t in spin] == [t["wall_time_s"] for t in straight]
+    assert all(t["also"] is None for t in spin + straight)
+    twins = subprocess.run(
+        [BIN / "trrg-trials", "--all", str(suite), "--backend", "mock", "--seeds", "1"]
+        + ["--open-loop-only"],
+        env=environment_with(site),
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert twins.returncode == 0, twins.stdout + twins.stderr
+    assert "## spin: open.yaml" in twins.stdout and "closed.yaml" not in twins.stdout
+
+
+def test_a_run_judged_by_two_scorers_gives_each_its_report():
+    report = TrialsReport("t", "judge", "sim")
+    both = TrialResult(0, "success", True, 1.0, "held", data={"a": 1})
+    both.also = {"strict": {"success": False, "time_to_success_s": None, "detail": "crooked"}}
+    broke = TrialResult(1, "crash", False, None, "trial broke: segfault", error="segfault")
+    report.results = [both, broke]
+    strict = judged_by(report, "strict")
+    assert strict.scorer == "strict"
+    first, second = strict.results
+    assert (first.success, first.detail, first.data, first.also) == (False, "crooked", None, None)
+    assert second.error == "segfault" and second.detail == "trial broke: segfault"
+    own = judged_by(report, "judge").results[0]
+    assert (own.success, own.detail, own.also) == (True, "held", None)
+    report.results = [TrialResult(2, "success", True, 1.0, "held")]
+    with pytest.raises(ValueError, match="seed 2's run was not judged by scorer 'strict'"):
+        judged_by(report, "strict")
+
+
 def result(seed: int, success: bool, detail: str) -> TrialResult:
     return TrialResult(seed, "success", success, 1.0 if success else None, detail)
 
@@ -229,6 +301,11 @@ def test_a_mistake_in_the_suite_file_is_reported_where_it_is(tmp_path, capsys):
             ["--all", "--closed-loop-only", "--from-json", "a.json"],
             "--closed-loop-only picks rows to run; --from-json runs nothing",
         ),
+        (
+            ["--all", "--closed-loop-only", "--open-loop-only"],
+            "--closed-loop-only and --open-loop-only leave nothing to run",
+        ),
+        (["trees/card_pick.yaml", "--open-loop-only"], "--open-loop-only is for the suite"),
         ([], "give a tree file, or --all for the suite's trees"),
         (["--all", "--from-json", "missing.json"], "--from-json: cannot read 'missing.json'"),
         (
@@ -259,6 +336,11 @@ def test_part_of_the_suite_may_be_run_alone():
     assert [r.tree for r in twins] == [
         "cable_trace_shear_open_loop.yaml",
         "cable_trace_open_loop.yaml",
+    ]
+    assert RowChoice(("cable_trace",), open_loop_only=True).rows(suite) == twins
+    pen = RowChoice(("pen_axis", "pen_rotate"), closed_loop_only=True).rows(suite)
+    assert [[(r.task, r.scorer) for r in group] for group in shared_runs(pen)] == [
+        [("pen_rotate", None), ("pen_axis", "pen_axis")]
     ]
 
 

@@ -130,12 +130,14 @@ def run_sweep(
     on_start: Callable[[list[TrialsReport]], None] | None = None,
     on_result: Callable[[TrialsReport, TrialResult], None] | None = None,
     record_failures: Path | None = None,
+    also_scorers: Sequence[str | None] = (),
 ) -> list[TrialsReport]:
     """Every seed under every setting (blackboard values on top of `options.sets`): one
     report per setting, in the order given. Each setting is checked against the tree
     before any run starts. With `record_failures` (a folder), every run is recorded there
     (`seed_<n>.rrd`; in a sweep `setting_<k>_seed_<n>.rrd`) and the recording is kept if
-    the run failed.
+    the run failed. `also_scorers` (None: the tree's own) judge the same runs as well:
+    `results.judged_by` gives their reports.
 
     Raises:
         UsageError, TreeErrors: bad input, before any run starts.
@@ -150,11 +152,20 @@ def run_sweep(
     chosen = [{**options.sets, **setting} for setting in settings]
     built = [load_tree(options.tree, plugins, sets) for sets in chosen]
     name = resolve_scorer(plugins, built[0], scorer)
+    others = [resolve_scorer(plugins, built[0], other) for other in also_scorers]
+    also = tuple(dict.fromkeys(other for other in others if other != name))
     runs = len(seeds) * len(settings)
     in_process = engine.name == "local" and min(engine.workers, runs) == 1 and not engine.isolate
     scene = options.scene or built[0].scene
     backend_name = _prepare(
-        plugins, built[0], name, options.backend, scene, seeds[0], options.rate_hz, not in_process
+        plugins,
+        built[0],
+        (name, *also),
+        options.backend,
+        scene,
+        seeds[0],
+        options.rate_hz,
+        not in_process,
     )
     base = dataclasses.replace(
         options, tree=options.tree.resolve(), backend=backend_name, scene=scene
@@ -172,7 +183,7 @@ def run_sweep(
             if record_failures is not None:
                 prefix = f"setting_{number}_" if len(settings) > 1 else ""
                 record = str(record_failures.resolve() / f"{prefix}seed_{seed}.rrd")
-            jobs.append(TrialJob(run, name, index=len(jobs), record_path=record))
+            jobs.append(TrialJob(run, name, len(jobs), record, also))
             report_of.append(reports[-1])
     if on_start is not None:
         on_start(reports)
@@ -209,19 +220,20 @@ def run_sweep(
 def _prepare(
     plugins: Plugins,
     tree,
-    scorer: str,
+    scorers: Sequence[str],
     backend_name: str | None,
     scene: str | None,
     seed: int,
     rate_hz: float,
     calibrate: bool,
 ) -> str:
-    """Check the scorer can judge this backend (its factory raises UsageError if not) and,
+    """Check the scorers can judge this backend (a factory raises UsageError if not) and,
     for runs in other processes, build the tree's sensors once here: a self-calibrating
     backend calibrates now, in one process, and the workers find the files made."""
     backend = make_backend(plugins, backend_name, scene, seed, rate_hz)
     try:
-        plugins.scorers[scorer](tree, backend)
+        for scorer in scorers:
+            plugins.scorers[scorer](tree, backend)
         if calibrate:
             for sensor in make_sensors(plugins, backend, tree):
                 sensor.close()

@@ -200,6 +200,11 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         help="--all: run only each task's closed-loop tree, not its open-loop twins",
     )
     parser.add_argument(
+        "--open-loop-only",
+        action="store_true",
+        help="--all: run only each task's open-loop twins, not its closed-loop tree",
+    )
+    parser.add_argument(
         "--from-json",
         nargs="+",
         metavar="FILE",
@@ -220,6 +225,7 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         ("--from-json", args.from_json),
         ("--tasks", args.tasks),
         ("--closed-loop-only", args.closed_loop_only),
+        ("--open-loop-only", args.open_loop_only),
     ):
         if given:
             raise UsageError(f"{flag} is for the suite of --all: give --all too")

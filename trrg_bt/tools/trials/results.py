@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import statistics
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 Z_95 = 1.959963984540054  # standard normal quantile for a two-sided 95 % interval
@@ -47,6 +47,9 @@ class TrialResult:
     error: str | None = None  # the trial itself broke (worker or scorer): not a verdict
     data: dict[str, Any] | None = None  # what the scorer recorded (`Verdict.data`)
     hand: dict[str, Any] | None = None  # the simulated hand's build errors and pokes
+    # the verdicts of more scorers on the same run, by name: success, time_to_success_s,
+    # detail and data (and error, if the scorer broke); `judged_by` makes their reports
+    also: dict[str, dict[str, Any]] | None = None
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,29 @@ class TrialsReport:
             "summary": asdict(self.summary()),
             "trials": [asdict(r) for r in self.results],
         }
+
+
+def judged_by(report: TrialsReport, scorer: str) -> TrialsReport:
+    """The report's runs as `scorer` judged them: its own scorer's, or one of those that
+    judged the same runs as well (`TrialResult.also`). A run that broke before any scorer
+    saw it is as broken in each.
+
+    Raises:
+        ValueError: a run that did not break has no verdict of `scorer`.
+    """
+    results = []
+    for result in report.results:
+        if scorer == report.scorer or (result.error is not None and not result.also):
+            results.append(replace(result, also=None))
+            continue
+        verdict = (result.also or {}).get(scorer)
+        if verdict is None:
+            raise ValueError(f"seed {result.seed}'s run was not judged by scorer '{scorer}'")
+        judged = {"time_to_success_s": None, "data": None, "error": None, **verdict}
+        results.append(replace(result, also=None, **judged))
+    return TrialsReport(
+        report.tree, scorer, report.backend, results, dict(report.sets), report.scene
+    )
 
 
 def report_from_json(data: dict[str, Any]) -> TrialsReport:

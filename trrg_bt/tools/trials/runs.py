@@ -26,6 +26,7 @@ class TrialJob:
     scorer: str
     index: int = 0  # its place in the batch: results are handed on in this order
     record_path: str | None = None  # a rerun recording of the run, kept if it fails
+    also_scorers: tuple[str, ...] = ()  # more scorers judging the same run (TrialResult.also)
 
 
 def resolve_scorer(plugins: Plugins, tree, name: str | None = None) -> str:
@@ -73,43 +74,49 @@ def run_trial(job: TrialJob, plugins: Plugins | None = None) -> TrialResult:
 
 
 def _judged_run(job: TrialJob, plugins: Plugins, observers: list[Any]) -> TrialResult:
-    watch = _ScoredRun(job.scorer, plugins.scorers[job.scorer])
+    watches = [_ScoredRun(name, plugins.scorers[name]) for name in (job.scorer, *job.also_scorers)]
     seed = job.options.seed
     try:
-        result = launch(job.options, [watch, *observers], plugins)
+        result = launch(job.options, [*watches, *observers], plugins)
     except (UsageError, TreeErrors):
         raise
     except Exception as error:
         return _crashed(seed, error)
-    if isinstance(watch.error, UsageError):
-        raise watch.error
-    common = {
-        "seed": seed,
-        "outcome": result.outcome,
-        "sim_time_s": result.sim_time_s,
-        "wall_time_s": result.wall_time_s,
-        "message": result.message,
-        "hand": watch.hand,
-    }
+    for watch in watches:
+        if isinstance(watch.error, UsageError):
+            raise watch.error
+    first, *others = [_judgement(watch, result.message) for watch in watches]
+    also = {watch.name: verdict for watch, verdict in zip(watches[1:], others, strict=True)}
+    return TrialResult(
+        seed=seed,
+        outcome=result.outcome,
+        sim_time_s=result.sim_time_s,
+        wall_time_s=result.wall_time_s,
+        message=result.message,
+        hand=watches[0].hand,
+        also=also or None,
+        **first,
+    )
+
+
+def _judgement(watch: _ScoredRun, message: str) -> dict[str, Any]:
+    """One scorer's verdict on a finished run, as `TrialResult`'s fields of it."""
     if watch.scorer is None:  # the run ended before it started (a node's setup raised)
-        detail = f"the run ended before the scorer saw it: {result.message}"
-        return TrialResult(**common, success=False, time_to_success_s=None, detail=detail)
+        detail = f"the run ended before the scorer saw it: {message}"
+        return {"success": False, "time_to_success_s": None, "detail": detail}
     try:
         if watch.error is not None:
             raise watch.error
         verdict = watch.scorer.verdict()
     except Exception as error:
         problem = f"scorer raised {_described(error)}"
-        return TrialResult(
-            **common, success=False, time_to_success_s=None, detail=problem, error=problem
-        )
-    return TrialResult(
-        **common,
-        success=verdict.success,
-        time_to_success_s=verdict.time_to_success_s if verdict.success else None,
-        detail=verdict.detail,
-        data=verdict.data,
-    )
+        return {"success": False, "time_to_success_s": None, "detail": problem, "error": problem}
+    return {
+        "success": verdict.success,
+        "time_to_success_s": verdict.time_to_success_s if verdict.success else None,
+        "detail": verdict.detail,
+        "data": verdict.data,
+    }
 
 
 def _described(error: BaseException) -> str:

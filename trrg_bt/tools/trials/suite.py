@@ -143,17 +143,20 @@ def suite_rows(suite: Suite) -> list[Row]:
 @dataclass(frozen=True)
 class RowChoice:
     """Which of a suite's rows to run: part of it, on its own seeds, to be merged with the
-    rest by `--from-json` (`--tasks`, `--closed-loop-only`)."""
+    rest by `--from-json` (`--tasks`, `--closed-loop-only`, `--open-loop-only`)."""
 
     tasks: tuple[str, ...] | None = None  # None: every task
     closed_loop_only: bool = False
+    open_loop_only: bool = False
 
     def rows(self, suite: Suite) -> list[Row]:
         """The suite's rows this choice keeps.
 
         Raises:
-            UsageError: a task named is not in the suite.
+            UsageError: a task named is not in the suite, or both loops are left out.
         """
+        if self.closed_loop_only and self.open_loop_only:
+            raise UsageError("--closed-loop-only and --open-loop-only leave nothing to run")
         names = [task.task for task in suite.tasks]
         for name in self.tasks or ():
             if name not in names:
@@ -165,28 +168,40 @@ class RowChoice:
             row
             for row in suite_rows(suite)
             if (self.tasks is None or row.task in self.tasks)
-            and (row.closed_loop or not self.closed_loop_only)
+            and not (self.closed_loop_only and not row.closed_loop)
+            and not (self.open_loop_only and row.closed_loop)
         ]
+
+
+def shared_runs(rows: Sequence[Row]) -> list[list[Row]]:
+    """The rows grouped by the runs they judge (one tree on one scene), in the order each
+    first comes; in a group the rows judged by the tree's own scorer come first."""
+    groups: dict[tuple[str, str | None], list[Row]] = {}
+    for row in rows:
+        groups.setdefault((row.tree, row.scene), []).append(row)
+    return [sorted(group, key=lambda row: row.scorer is not None) for group in groups.values()]
 
 
 def run_suite(
     suite: Suite,
     suite_path: Path,
     base: LaunchOptions,
-    run_row: Callable[[LaunchOptions, Row], TrialsReport],
+    run_rows: Callable[[LaunchOptions, Sequence[Row]], Sequence[TrialsReport]],
     choice: RowChoice = RowChoice(),
 ) -> Iterator[tuple[Row, TrialsReport]]:
-    """Each row `choice` keeps and its report from `run_row` (given the options of `base`
-    with the row's tree and scene), in order; every tree file is checked to exist before
-    the first run."""
+    """Each row `choice` keeps and its report, group by group (`shared_runs`): `run_rows`
+    is given the options of `base` with the group's tree and scene and runs them once,
+    judged by each row's scorer, a report per row. Every tree file is checked to exist
+    before the first run."""
     folder = suite_path.parent / suite.trees_folder
     rows = choice.rows(suite)
     for row in rows:
         if not (folder / row.tree).is_file():
             raise UsageError(f"{suite_path}: task '{row.task}' names tree '{row.tree}': not found")
-    for row in rows:
-        options = dataclasses.replace(base, tree=folder / row.tree, scene=row.scene)
-        yield row, run_row(options, row)
+    for group in shared_runs(rows):
+        first = group[0]
+        options = dataclasses.replace(base, tree=folder / first.tree, scene=first.scene)
+        yield from zip(group, run_rows(options, group), strict=True)
 
 
 # --- the Markdown ------------------------------------------------------------------------

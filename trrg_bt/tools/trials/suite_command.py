@@ -19,6 +19,7 @@ from trrg_bt.tools.trials.results import (
     TrialsReport,
     format_result,
     format_summary,
+    judged_by,
 )
 from trrg_bt.tools.trials.suite import (
     Row,
@@ -52,35 +53,46 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
             raise UsageError(f"{flag}: directory '{path.parent}' does not exist")
     command = "trrg-trials " + shlex.join(list(argv) if argv is not None else sys.argv[1:])
     if args.from_json:
-        if args.tasks is not None or args.closed_loop_only:
-            flag = "--tasks" if args.tasks is not None else "--closed-loop-only"
-            raise UsageError(f"{flag} picks rows to run; --from-json runs nothing: drop it")
+        for flag, given in (
+            ("--tasks", args.tasks is not None),
+            ("--closed-loop-only", args.closed_loop_only),
+            ("--open-loop-only", args.open_loop_only),
+        ):
+            if given:
+                raise UsageError(f"{flag} picks rows to run; --from-json runs nothing: drop it")
         return _tables_from_json(suite, args.from_json, markdown_path, command)
     tasks = () if args.tasks is None else tuple(filter(None, map(str.strip, args.tasks.split(","))))
-    choice = RowChoice(tasks or None, args.closed_loop_only)
+    choice = RowChoice(tasks or None, args.closed_loop_only, args.open_loop_only)
     choice.rows(suite)  # an unknown task stops the command before anything runs
     args.tree = str(suite_path)  # a file that exists, replaced by each row's tree
     base = launch_options(args, args.first_seed)
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     engine = Engine(args.engine, args.workers, isolate=True, address=args.address)
 
-    def run_row(options, row) -> TrialsReport:
-        scene = f" on scene {row.scene}" if row.scene else ""
-        print(f"\n## {row.task}: {row.tree}{scene}", flush=True)
+    def run_rows(options, rows: Sequence[Row]) -> list[TrialsReport]:
+        first, scene = rows[0], f" on scene {rows[0].scene}" if rows[0].scene else ""
+        also = [row.scorer for row in rows[1:]]
+        judged = f", judged as {' and as '.join(r.task for r in rows)}" if also else ""
+        print(f"\n## {first.task}: {first.tree}{scene}{judged}", flush=True)
         print(TABLE_HEADER, flush=True)
         (report,) = run_sweep(
             options,
             seeds,
             [{}],
-            row.scorer,
+            first.scorer,
             engine,
             None,
             None,
             lambda _report, trial: print(format_result(trial), flush=True),
+            also_scorers=also,
         )
-        for line in format_summary(report.summary()):
-            print(line)
-        return report
+        reports = [judged_by(report, row.scorer or report.scorer) for row in rows]
+        for row, row_report in zip(rows, reports, strict=True):
+            if also:
+                print(f"{row.task} (scorer {row_report.scorer}):")
+            for line in format_summary(row_report.summary()):
+                print(line)
+        return reports
 
     print(
         f"trrg-trials --all {suite_path}: {len(suite.tasks)} tasks, seeds"
@@ -89,7 +101,7 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
     done: list[tuple[Row, TrialsReport]] = []
     interrupted = False
     try:
-        for row_done in run_suite(suite, suite_path, base, run_row, choice):
+        for row_done in run_suite(suite, suite_path, base, run_rows, choice):
             done.append(row_done)
     except TrialsInterrupted:
         interrupted = True
