@@ -122,6 +122,17 @@ def test_gradients_follow_the_ball_and_vanish_outside(sensor):
     assert np.sqrt(np.mean(slope_error**2)) < 0.08  # rim slopes reach ~0.7
 
 
+def test_a_gel_as_its_background_reads_no_slope_anywhere(sensor):
+    """The network, fitted on presses alone, reads some slope where nothing changed; what
+    it reads there is taken off every slope, so a flat gel is flat (a pen at rest felt 2 deg
+    tilted on one simulated roller before)."""
+    model, background, _, _ = sensor
+    everywhere = np.ones(SHAPE, dtype=bool)
+    gx, gy = model.gradients(background, background, everywhere)
+    assert np.all(gx == 0.0) and np.all(gy == 0.0)
+    assert np.all(model.depth(background, background, everywhere) == 0.0)
+
+
 def test_no_contact_gives_zero_depth(sensor):
     model, background, _, _ = sensor
     frame = render(np.zeros(SHAPE), np.zeros(SHAPE), np.random.default_rng(9))

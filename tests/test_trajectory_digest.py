@@ -24,15 +24,17 @@ SEEDS = range(2)
 # be integrated on a window round each separate part of a contact: the same outcomes and
 # ticks (card_pick seed 1 unchanged). Again on 2026-12-24 when pen_rotate.yaml came to lift
 # the pen 80 mm (60 ticks more) and roll it 1/cos(swing)^2 faster, the median
-# of the swings felt over 0.2 s: the same outcomes
+# of the swings felt over 0.2 s: the same outcomes. Again on 2026-12-25 when the photometric
+# model came to take off what its network reads on an unchanged gel (every depth changes a
+# little): the same outcomes and ticks
 RECORDED = {
     "card_pick": {
-        0: ("success", 406, "a6d7425b9e1c484d"),
-        1: ("success", 416, "9f494e1f0ab70af3"),
+        0: ("success", 406, "9e1f983f179d8b6b"),
+        1: ("success", 416, "bb6bd52dac3ebc2e"),
     },
     "pen_rotate": {
-        0: ("success", 1002, "bc87b0cd25a97f32"),
-        1: ("success", 1002, "e57d0fd235dd8698"),
+        0: ("success", 1002, "71260647e96b57d0"),
+        1: ("success", 1002, "39ca823be3f74bac"),
     },
 }
 

@@ -20,6 +20,12 @@ def feature_count(box_widths_px: tuple[int, ...]) -> int:
     return 3 * (len(box_widths_px) + 2) + 2
 
 
+def change_feature_count(box_widths_px: tuple[int, ...]) -> int:
+    """How many of a pixel's features come first and are its colour change (the change
+    and its averages): zero where the gel is as its background."""
+    return 3 * (len(box_widths_px) + 1)
+
+
 def pixel_features(frame_f, background_f, inside, window, image_shape, box_widths_px) -> np.ndarray:
     """Features of the `inside` pixels of an image window (markers filled), (n, n_f) float32.
 

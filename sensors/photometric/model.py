@@ -35,7 +35,11 @@ from trrg_bt.sensors.photometric.contact_mask import (
     shallow_seed,
     threshold_contact,
 )
-from trrg_bt.sensors.photometric.features import feature_count, pixel_features
+from trrg_bt.sensors.photometric.features import (
+    change_feature_count,
+    feature_count,
+    pixel_features,
+)
 from trrg_bt.sensors.photometric.images import checked_image, in_crop, mask_bounds, window_around
 from trrg_bt.sensors.photometric.marker_fill import WindowFill, fill_markers
 from trrg_bt.sensors.photometric.network import forward
@@ -278,7 +282,18 @@ class PhotometricModel:
             self.image_shape,
             self.box_widths_px,
         )
-        return _Slopes(contact, window, inside, forward(self.weights, features))
+        return _Slopes(contact, window, inside, self._read(features))
+
+    def _read(self, features: np.ndarray) -> np.ndarray:
+        """The network's slopes of pixels with these features, less what it reads on the same
+        pixels unchanged (their colour change zero): a flat gel has no slope. The network
+        is fitted on presses alone and is not exactly zero there: on one simulated roller
+        it read a mean gx of -0.05 over a contact at rest, which tilted a pen's felt axis
+        2 deg."""
+        unchanged = features.copy()
+        unchanged[:, : change_feature_count(self.box_widths_px)] = 0.0
+        both = forward(self.weights, np.concatenate([features, unchanged]))
+        return both[: len(features)] - both[len(features) :]
 
     def _grown_slopes(self, found: Contact, frame, background) -> _Slopes:
         """The network's slopes on `found` grown by hysteresis (`contact_mask.grow_contact`)."""
@@ -298,7 +313,7 @@ class PhotometricModel:
             self.image_shape,
             self.box_widths_px,
         )
-        return _Slopes(contact, window, inside, forward(self.weights, features))
+        return _Slopes(contact, window, inside, self._read(features))
 
 
 def _parts(mask: np.ndarray, margin_px: int) -> np.ndarray:
