@@ -19,7 +19,7 @@ tasks:
     open_loop: [pen_rotate_open_loop.yaml]
   - task: pen_axis
     closed_loop: pen_rotate.yaml
-    scorer: pen_axis          # the same runs judged by the felt axis against the true one
+    scorer: pen_axis          # the same runs (run once) judged by the felt axis against the true one
   - task: planar_reorient
     closed_loop: planar_reorient.yaml
     open_loop: [planar_reorient_open_loop.yaml]
@@ -43,12 +43,12 @@ claims:
     source: "Cylindrical object rotation: the controller is robust even in the presence of external disturbances"
     task: pen_rotate
     rate_at_least: 0.95
-    note: "the rollers turn 1/cos^2 of the felt swing faster, the median of 0.2 s of it; the one failure, seed 69, has one 0.5 s window 12 % fast (docs/results_notes.md)"
+    note: "the rollers turn 1/cos^2 of the felt swing faster, the median of 0.2 s of it; the one failure, seed 61, has one 0.5 s window at 5.15 rad/s (docs/results_notes.md)"
   - claim: the contact's principal axis gives the pen's long axis
     source: "the principal axis indicates the long axis of the pen"
     task: pen_axis
     rate_at_least: 0.95
-    note: "seeds 50-99 only; on some hands the felt axis runs 3-7 deg off the true one, and on the nominal hand finger B alone reads a pen at rest 2 deg off, its photometric model giving slopes where the colour has not changed (found, not yet mended; docs/results_notes.md)"
+    note: "one seed short: the six misjudged (5.1-7.4 deg at 95 % of the samples, 5 allowed) are mostly hands whose rollers are crossed, the two pivots' zero errors apart, which screws and tilts the pen; finger B's photometric bias at rest, which failed five more on seeds 50-99, is mended (docs/results_notes.md)"
   - claim: planar objects of unknown outline kept spinning
     source: "Planar object reorientation: the control method can adapt to complex and unknown 2D geometries"
     task: planar_reorient
