@@ -25,16 +25,17 @@ SEEDS = range(2)
 # ticks (card_pick seed 1 unchanged). Again on 2026-12-24 when pen_rotate.yaml came to lift
 # the pen 80 mm (60 ticks more) and roll it 1/cos(swing)^2 faster, the median
 # of the swings felt over 0.2 s: the same outcomes. Again on 2026-12-25 when the photometric
-# model came to take off what its network reads on an unchanged gel (every depth changes a
-# little): the same outcomes and ticks
+# model came to take off what its network reads on an unchanged gel, and to be fitted on
+# the flat gel far from its presses too (every depth changes a little): the same outcomes
+# and ticks
 RECORDED = {
     "card_pick": {
-        0: ("success", 406, "9e1f983f179d8b6b"),
-        1: ("success", 416, "bb6bd52dac3ebc2e"),
+        0: ("success", 406, "cd972f5808973c17"),
+        1: ("success", 416, "05856f696097c0c5"),
     },
     "pen_rotate": {
-        0: ("success", 1002, "71260647e96b57d0"),
-        1: ("success", 1002, "39ca823be3f74bac"),
+        0: ("success", 1002, "894e74c56f55551e"),
+        1: ("success", 1002, "2ca9ae1fbfd51547"),
     },
 }
 

@@ -1,6 +1,7 @@
 """A `PhotometricModel` fitted from presses of a ball of known radius: the ball's cap
 labels every contact pixel's slopes (`ball_press`), the network learns them from the
-pixels' features, and the contact thresholds are set above the noise far from the presses.
+pixels' features (and, from a sample of the gel far from each press, that a flat gel has
+none), and the contact thresholds are set above the noise far from the presses.
 
 Marker dots carry no shading: their pixels are left out of the samples and filled from
 their neighbours before the features are computed (`marker_fill.py`).
@@ -115,6 +116,15 @@ def calibrate(
         feature_rows.append(features)
         slope_rows.append(np.stack([press.slope_x[usable], press.slope_y[usable]], axis=1))
         far = ~cv2.dilate(press.contact.astype(np.uint8), disc(2 * radii[k])).astype(bool)
+        flat = _flat_sample(
+            far & ~marker_mask(frame_f, marker_size_px) & ~background_markers, usable
+        )
+        if flat.any():  # the gel far from the press has no slope: taught so, not extrapolated
+            whole = (slice(0, image_shape[0]), slice(0, image_shape[1]))
+            feature_rows.append(
+                pixel_features(filled, background_f, flat, whole, image_shape, BOX_WIDTHS_PX)
+            )
+            slope_rows.append(np.zeros((int(flat.sum()), 2)))
         outside_change.append(box_filter(largest_channel(np.abs(filled - background_f)), 5)[far])
         smoothed = cv2.blur(filled - background_f, (GROW_SMOOTHING_PX, GROW_SMOOTHING_PX))
         outside_smoothed.append(np.abs(smoothed).max(axis=2)[far])
@@ -150,3 +160,14 @@ def calibrate(
         box_widths_px=BOX_WIDTHS_PX,
         weights=tuple(w.astype(np.float32) for w in weights),
     )
+
+
+def _flat_sample(flat: np.ndarray, contact: np.ndarray) -> np.ndarray:
+    """Pixels of `flat` on an even grid, about a quarter as many as `contact` has. Fitted on
+    contact pixels alone, the network read slopes of up to 0.05 on an unchanged gel (a pen
+    at rest felt 2 deg tilted on one simulated roller), which taking its unchanged reading
+    off every slope then turned into errors wherever it had extrapolated."""
+    step = max(1, int(np.sqrt(flat.sum() / max(1.0, 0.25 * contact.sum()))))
+    grid = np.zeros_like(flat)
+    grid[step // 2 :: step, step // 2 :: step] = True
+    return flat & grid

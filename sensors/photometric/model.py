@@ -45,7 +45,8 @@ from trrg_bt.sensors.photometric.marker_fill import WindowFill, fill_markers
 from trrg_bt.sensors.photometric.network import forward
 from trrg_bt.sensors.poisson import integrate
 
-FORMAT_VERSION = 5  # 2: grow_threshold; 3: seed_threshold; 4-5: presses over the whole gel
+FORMAT_VERSION = 6  # 2: grow_threshold; 3: seed_threshold; 4-5: presses over the whole gel;
+# 6: fitted on the flat gel far from the presses too
 FILE_FORMAT = store.FileFormat(
     "photometric model",
     FORMAT_VERSION,
