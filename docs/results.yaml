@@ -8,7 +8,11 @@ trees_folder: ../trees    # the tree files below are in it
 preface: >-
   How each task's failures failed, what the simulator lacks for the paper's open-loop
   failures, the targets and the earlier measurements on the nominal hand:
-  [results_notes.md](results_notes.md).
+  [results_notes.md](results_notes.md). The pen and card rows ran the code of 5cef809
+  (the photometric network fitted on the flat gel too, its reading of an unchanged gel
+  taken off every slope); the planar, sphere and cable closed-loop rows and the
+  contact-only cable twin ran the code before it (their commits above) and are to be run
+  again. The other open-loop twins read no touch, which that change does not reach.
 tuned_on_seeds: [0, 49]   # tune trees on these; the table gives the others' rate apart
 tasks:
   - task: card_pick
@@ -38,17 +42,17 @@ claims:
     source: "Card picking: sudden changes in the shear force indicate that only one card is left in grasp"
     task: card_pick
     rate_at_least: 0.95
-    note: "seeds 61 and 64 take three or four cards (the step fired while A still pressed on the cards under the top one), seed 92 the next card with the top one (docs/simulator.md)"
+    note: "seeds 0, 11, 22, 25 and 92 lift two to four cards; on seed 0 the shear step is felt at the same instant as before the photometric change (1.601 s), roller B gives way after it up to 0.2 rad/s differently, and the cards under the top one come along (seeds 61 and 64 failed so before, docs/simulator.md)"
   - claim: the pen kept rotating at a set speed, robust to external disturbances
     source: "Cylindrical object rotation: the controller is robust even in the presence of external disturbances"
     task: pen_rotate
     rate_at_least: 0.95
-    note: "the rollers turn 1/cos^2 of the felt swing faster, the median of 0.2 s of it; the one failure, seed 61, has one 0.5 s window at 5.15 rad/s (docs/results_notes.md)"
+    note: "the rollers turn 1/cos^2 of the felt swing faster, the median of 0.2 s of it (docs/results_notes.md)"
   - claim: the contact's principal axis gives the pen's long axis
     source: "the principal axis indicates the long axis of the pen"
     task: pen_axis
     rate_at_least: 0.95
-    note: "one seed short: the six misjudged (5.1-7.4 deg at 95 % of the samples, 5 allowed) are mostly hands whose rollers are crossed, the two pivots' zero errors apart, which screws and tilts the pen; finger B's photometric bias at rest, which failed five more on seeds 50-99, is mended (docs/results_notes.md)"
+    note: "the nine misjudged (5.0-7.0 deg at 95 % of the samples, 5 allowed) are mostly hands whose rollers are crossed, the two pivots' zero errors apart, which screws and tilts the pen; finger B's photometric bias at rest (42/50 on seeds 50-99 before) is mended (docs/results_notes.md)"
   - claim: planar objects of unknown outline kept spinning
     source: "Planar object reorientation: the control method can adapt to complex and unknown 2D geometries"
     task: planar_reorient
