@@ -100,7 +100,8 @@ def calibrate(
             press = ball_press(image_shape, centers[k], radii[k], ball_radius_mm, mm_per_px)
         except ValueError as error:
             raise ValueError(f"press {k}: {error}") from error
-        usable = press.contact & ~marker_mask(frame_f, marker_size_px) & ~background_markers
+        frame_markers = marker_mask(frame_f, marker_size_px)
+        usable = press.contact & ~frame_markers & ~background_markers
         filled = fill_markers(frame_f, marker_size_px)
         if not usable.any():
             raise ValueError(
@@ -116,9 +117,7 @@ def calibrate(
         feature_rows.append(features)
         slope_rows.append(np.stack([press.slope_x[usable], press.slope_y[usable]], axis=1))
         far = ~cv2.dilate(press.contact.astype(np.uint8), disc(2 * radii[k])).astype(bool)
-        flat = _flat_sample(
-            far & ~marker_mask(frame_f, marker_size_px) & ~background_markers, usable
-        )
+        flat = _flat_sample(far & ~frame_markers & ~background_markers, usable)
         if flat.any():  # the gel far from the press has no slope: taught so, not extrapolated
             whole = (slice(0, image_shape[0]), slice(0, image_shape[1]))
             feature_rows.append(

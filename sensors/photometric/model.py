@@ -287,10 +287,10 @@ class PhotometricModel:
 
     def _read(self, features: np.ndarray) -> np.ndarray:
         """The network's slopes of pixels with these features, less what it reads on the same
-        pixels unchanged (their colour change zero): a flat gel has no slope. The network
-        is fitted on presses alone and is not exactly zero there: on one simulated roller
-        it read a mean gx of -0.05 over a contact at rest, which tilted a pen's felt axis
-        2 deg."""
+        pixels unchanged (their colour change zero): a flat gel has no slope. A network
+        fitted on presses alone was not zero there (on one simulated roller a mean gx of
+        -0.05 over a contact at rest, which tilted a pen's felt axis 2 deg); fitted on the
+        flat gel too it is near zero, and this makes it exact."""
         unchanged = features.copy()
         unchanged[:, : change_feature_count(self.box_widths_px)] = 0.0
         both = forward(self.weights, np.concatenate([features, unchanged]))
