@@ -336,13 +336,15 @@ FAULTS = [
         watchdog_stops=("A",),
     ),
     Fault(
-        "motor board watchdog",  # the host stalls past the boards' 40 ms watchdog
+        "motor board watchdog",  # the host stalls past the boards' 100 ms watchdog
         _dawdling,
-        (board("A"), "watchdog tripped (no command for 40 ms)", "missed ticks"),
-        0.1,
+        (board("A"), "watchdog tripped (no command for 100 ms)", "missed ticks"),
+        0.2,  # the watchdog counts from the last command, a tick or so before the stall
         watchdog_stops=("A", "B"),
-        dawdle="{after_s: 0.4, sleep_s: 0.065, ticks: 1}",  # the arm's watchdog: 100 ms
-        hardware={"motor_boards": {"watchdog_s": 0.04}},
+        # The stall outlasts the boards' watchdog, not the arm's (250 ms here); a shorter
+        # watchdog would be tripped by a loaded machine before the stall.
+        dawdle="{after_s: 0.4, sleep_s: 0.16, ticks: 1}",
+        hardware={"motor_boards": {"watchdog_s": 0.1}, "arm": {"watchdog_hz": 4.0}},
     ),
     Fault(
         "UR protective stop",
@@ -445,6 +447,15 @@ def test_ctrl_c_stops_trrg_run_in_the_safe_stop_with_one_message(rig, tmp_path, 
     """Ctrl-C, and Ctrl-C while a tick waits for the servos' replies (the bus silent for a
     moment, so the sync read waits): neither leaves the bus refusing the safe stop."""
     (tree_file := tmp_path / "keep_rolling.yaml").write_text(KEEP_ROLLING)
+    # trrg-run is a second process here, on the same two cores as the emulators: a reply
+    # may wait for a core longer than the in-process tests allow, and a late one would end
+    # the run in a driver fault before Ctrl-C comes. The silence below stays shorter than
+    # the timeout, so that the read is still waiting when the signal arrives.
+    edit_hardware_file(
+        rig,
+        servo_bus={"timeout_s": 0.2},
+        motor_boards={"timeout_s": 0.2, "watchdog_s": 0.5},
+    )
     command = [TRRG_RUN, tree_file, "--backend", "hardware", "--hardware", rig.hardware_file]
     process = subprocess.Popen(
         [*map(str, command), "--quiet"],
@@ -458,7 +469,7 @@ def test_ctrl_c_stops_trrg_run_in_the_safe_stop_with_one_message(rig, tmp_path, 
         def interrupt(rig) -> float:
             if mid_read:
                 rig.servo_bus.silence_bus()
-                time.sleep(0.03)  # the next tick's sync read waits (up to its 50 ms)
+                time.sleep(0.03)  # the next tick's sync read waits (up to its 200 ms)
             sent_at = time.perf_counter()
             process.send_signal(signal.SIGINT)
             rig.servo_bus.silence_bus(False)  # the safe stop's packets are answered
