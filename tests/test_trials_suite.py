@@ -298,6 +298,12 @@ def test_a_mistake_in_the_suite_file_is_reported_where_it_is(tmp_path, capsys):
         (["trees/card_pick.yaml", "--tasks", "pen_rotate"], "--tasks is for the suite of --all"),
         (["--all", "--tasks", "pen_rotat"], "no task 'pen_rotat' in the suite (did you mean"),
         (
+            ["--all", "--scenes", "planar_elipse"],
+            "--scenes: no task of the suite lists scene 'planar_elipse' (did you mean",
+        ),
+        (["--all", "--scenes", "pen", "--from-json", "a.json"], "--scenes picks rows to run"),
+        (["trees/card_pick.yaml", "--scenes", "pen"], "--scenes is for the suite of --all"),
+        (
             ["--all", "--closed-loop-only", "--from-json", "a.json"],
             "--closed-loop-only picks rows to run; --from-json runs nothing",
         ),
@@ -338,6 +344,12 @@ def test_part_of_the_suite_may_be_run_alone():
         "cable_trace_open_loop.yaml",
     ]
     assert RowChoice(("cable_trace",), open_loop_only=True).rows(suite) == twins
+    ellipse = RowChoice(scenes=("planar_ellipse",)).rows(suite)
+    assert [(r.task, r.tree, r.scene) for r in ellipse] == [
+        ("planar_reorient", "planar_reorient.yaml", "planar_ellipse"),
+        ("planar_reorient", "planar_reorient_open_loop.yaml", "planar_ellipse"),
+    ]
+    assert RowChoice(("pen_rotate",), scenes=("planar_ellipse",)).rows(suite) == []
     pen = RowChoice(("pen_axis", "pen_rotate"), closed_loop_only=True).rows(suite)
     assert [[(r.task, r.scorer) for r in group] for group in shared_runs(pen)] == [
         [("pen_rotate", None), ("pen_axis", "pen_axis")]

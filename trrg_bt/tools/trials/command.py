@@ -195,6 +195,12 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         " --from-json)",
     )
     parser.add_argument(
+        "--scenes",
+        metavar="NAME,...",
+        help="--all: run only the rows on these of the tasks' listed scenes (a long task in"
+        " parts; their runs merge with the rest's by --from-json)",
+    )
+    parser.add_argument(
         "--closed-loop-only",
         action="store_true",
         help="--all: run only each task's closed-loop tree, not its open-loop twins",
@@ -224,6 +230,7 @@ def trials_main(argv: Sequence[str] | None = None) -> int:
         ("--markdown", args.markdown),
         ("--from-json", args.from_json),
         ("--tasks", args.tasks),
+        ("--scenes", args.scenes),
         ("--closed-loop-only", args.closed_loop_only),
         ("--open-loop-only", args.open_loop_only),
     ):

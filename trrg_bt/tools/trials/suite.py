@@ -143,17 +143,19 @@ def suite_rows(suite: Suite) -> list[Row]:
 @dataclass(frozen=True)
 class RowChoice:
     """Which of a suite's rows to run: part of it, on its own seeds, to be merged with the
-    rest by `--from-json` (`--tasks`, `--closed-loop-only`, `--open-loop-only`)."""
+    rest by `--from-json` (`--tasks`, `--scenes`, `--closed-loop-only`, `--open-loop-only`)."""
 
     tasks: tuple[str, ...] | None = None  # None: every task
     closed_loop_only: bool = False
     open_loop_only: bool = False
+    scenes: tuple[str, ...] | None = None  # None: every row; else the rows of tasks' `scenes`
 
     def rows(self, suite: Suite) -> list[Row]:
         """The suite's rows this choice keeps.
 
         Raises:
-            UsageError: a task named is not in the suite, or both loops are left out.
+            UsageError: a task or scene named is not in the suite, or both loops are left
+                out.
         """
         if self.closed_loop_only and self.open_loop_only:
             raise UsageError("--closed-loop-only and --open-loop-only leave nothing to run")
@@ -164,10 +166,19 @@ class RowChoice:
                     f"--tasks: no task '{name}' in the suite{did_you_mean(name, names)};"
                     f" its tasks are {', '.join(names)}"
                 )
+        listed = sorted({row.scene for row in suite_rows(suite) if row.scene is not None})
+        for name in self.scenes or ():
+            if name not in listed:
+                raise UsageError(
+                    f"--scenes: no task of the suite lists scene '{name}'"
+                    f"{did_you_mean(name, listed)}; the scenes its tasks list are"
+                    f" {', '.join(listed) or 'none'}"
+                )
         return [
             row
             for row in suite_rows(suite)
             if (self.tasks is None or row.task in self.tasks)
+            and (self.scenes is None or row.scene in self.scenes)
             and not (self.closed_loop_only and not row.closed_loop)
             and not (self.open_loop_only and row.closed_loop)
         ]

@@ -43,7 +43,12 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
         ("--record-failures", args.record_failures),
     ):
         if given:
-            raise UsageError(f"--all runs the suite's trees on their own scenes: drop {flag}")
+            hint = (
+                " (--scenes keeps the suite's rows on the scenes named)"
+                if flag == "--scene"
+                else ""
+            )
+            raise UsageError(f"--all runs the suite's trees on their own scenes: drop {flag}{hint}")
     suite_path = Path(args.all)
     suite = load_suite(suite_path)
     markdown_path = Path(args.markdown) if args.markdown else None
@@ -55,14 +60,15 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
     if args.from_json:
         for flag, given in (
             ("--tasks", args.tasks is not None),
+            ("--scenes", args.scenes is not None),
             ("--closed-loop-only", args.closed_loop_only),
             ("--open-loop-only", args.open_loop_only),
         ):
             if given:
                 raise UsageError(f"{flag} picks rows to run; --from-json runs nothing: drop it")
         return _tables_from_json(suite, args.from_json, markdown_path, command)
-    tasks = () if args.tasks is None else tuple(filter(None, map(str.strip, args.tasks.split(","))))
-    choice = RowChoice(tasks or None, args.closed_loop_only, args.open_loop_only)
+    tasks, scenes = (_names(given) for given in (args.tasks, args.scenes))
+    choice = RowChoice(tasks, args.closed_loop_only, args.open_loop_only, scenes)
     choice.rows(suite)  # an unknown task stops the command before anything runs
     args.tree = str(suite_path)  # a file that exists, replaced by each row's tree
     base = launch_options(args, args.first_seed)
@@ -165,3 +171,9 @@ def _hand_of(reports: Sequence[TrialsReport]) -> str:
         return "the nominal hand"
     pokes = any(build.get("pokes") for build in builds)
     return "the imperfect hand" + (" with its pokes" if pokes else " without pokes")
+
+
+def _names(given: str | None) -> tuple[str, ...] | None:
+    """A comma-separated list's names (None if not given, or if it names none)."""
+    names = () if given is None else tuple(filter(None, map(str.strip, given.split(","))))
+    return names or None
