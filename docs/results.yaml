@@ -8,10 +8,10 @@ trees_folder: ../trees    # the tree files below are in it
 preface: >-
   How each task's failures failed, what the simulator lacks for the paper's open-loop
   failures, the targets and the earlier measurements on the nominal hand:
-  [results_notes.md](results_notes.md). The pen and card rows ran the code of 5cef809
-  (the photometric network fitted on the flat gel too, its reading of an unchanged gel
-  taken off every slope); the planar, sphere and cable closed-loop rows and the
-  contact-only cable twin ran the code before it (their commits above) and are to be run
+  [results_notes.md](results_notes.md). The pen, card, sphere and cable rows ran the
+  perception of 5cef809 (the photometric network fitted on the flat gel too, its reading
+  of an unchanged gel taken off every slope; 1cdf479 and e41d69e run it unchanged); the
+  planar closed-loop rows ran the code before it (their commits above) and are to be run
   again. The other open-loop twins read no touch, which that change does not reach.
 tuned_on_seeds: [0, 49]   # tune trees on these; the table gives the others' rate apart
 tasks:
@@ -42,7 +42,7 @@ claims:
     source: "Card picking: sudden changes in the shear force indicate that only one card is left in grasp"
     task: card_pick
     rate_at_least: 0.95
-    note: "seeds 0, 11, 22, 25 and 92 lift two to four cards; on seed 0 the shear step is felt at the same instant as before the photometric change (1.601 s), roller B gives way after it up to 0.2 rad/s differently, and the cards under the top one come along (seeds 61 and 64 failed so before, docs/simulator.md)"
+    note: "seeds 0, 11, 22, 25 and 92 lift two to four cards: on seed 0 the bottom card's edge still rests on roller A after the peel and the withdrawal carries the stack out (withdrawn flat, 0, 22 and 25 pick one card and 2, 27 and 39 do not); on seed 11 the step fires with the second card still in the pinch (docs/simulator.md)"
   - claim: the pen kept rotating at a set speed, robust to external disturbances
     source: "Cylindrical object rotation: the controller is robust even in the presence of external disturbances"
     task: pen_rotate
@@ -52,7 +52,7 @@ claims:
     source: "the principal axis indicates the long axis of the pen"
     task: pen_axis
     rate_at_least: 0.95
-    note: "the nine misjudged (5.0-7.0 deg at 95 % of the samples, 5 allowed) are mostly hands whose rollers are crossed, the two pivots' zero errors apart, which screws and tilts the pen; finger B's photometric bias at rest (42/50 on seeds 50-99 before) is mended (docs/results_notes.md)"
+    note: "of the nine misjudged (5.0-7.0 deg at 95 % of the samples, 5 allowed), five have both rollers turned 1.1-1.7 deg together by their pivots' zero errors, which the encoders do not see and no touch can (a pivot homing closer than the +-2 deg drawn would), and four are crossed 2.4-3.6 deg, which screws and tilts the pen; finger B's photometric bias at rest (42/50 on seeds 50-99 before) is mended (docs/results_notes.md)"
   - claim: planar objects of unknown outline kept spinning
     source: "Planar object reorientation: the control method can adapt to complex and unknown 2D geometries"
     task: planar_reorient

@@ -69,7 +69,7 @@ def suite_main(args, argv: Sequence[str] | None) -> int:
         return _tables_from_json(suite, args.from_json, markdown_path, command)
     tasks, scenes = (_names(given) for given in (args.tasks, args.scenes))
     choice = RowChoice(tasks, args.closed_loop_only, args.open_loop_only, scenes)
-    choice.rows(suite)  # an unknown task stops the command before anything runs
+    choice.rows(suite)  # an unknown task or scene stops the command before anything runs
     args.tree = str(suite_path)  # a file that exists, replaced by each row's tree
     base = launch_options(args, args.first_seed)
     seeds = range(args.first_seed, args.first_seed + args.seeds)
