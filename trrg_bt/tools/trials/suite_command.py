@@ -35,19 +35,14 @@ from trrg_bt.tools.trials.suite import (
 
 def suite_main(args, argv: Sequence[str] | None) -> int:
     """`trrg-trials --all`: every row of the suite over the same seeds, then the tables."""
-    for flag, given in (
-        ("a tree file", args.tree),
-        ("--scene", args.scene),
-        ("--scorer", args.scorer),
-        ("--sweep", args.sweep),
-        ("--record-failures", args.record_failures),
+    for flag, given, hint in (
+        ("a tree file", args.tree, ""),
+        ("--scene", args.scene, " (--scenes keeps the suite's rows on the scenes named)"),
+        ("--scorer", args.scorer, ""),
+        ("--sweep", args.sweep, ""),
+        ("--record-failures", args.record_failures, ""),
     ):
         if given:
-            hint = (
-                " (--scenes keeps the suite's rows on the scenes named)"
-                if flag == "--scene"
-                else ""
-            )
             raise UsageError(f"--all runs the suite's trees on their own scenes: drop {flag}{hint}")
     suite_path = Path(args.all)
     suite = load_suite(suite_path)
