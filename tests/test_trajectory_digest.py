@@ -27,11 +27,12 @@ SEEDS = range(2)
 # of the swings felt over 0.2 s: the same outcomes. Again on 2026-12-25 when the photometric
 # model came to take off what its network reads on an unchanged gel, and to be fitted on
 # the flat gel far from its presses too (every depth changes a little): the same outcomes
-# and ticks
+# and ticks. Again on 2026-12-25 when card_pick.yaml came to back out rising 4 mm instead
+# of 6: the same outcomes and ticks
 RECORDED = {
     "card_pick": {
-        0: ("success", 406, "cd972f5808973c17"),
-        1: ("success", 416, "05856f696097c0c5"),
+        0: ("success", 406, "ff50154da203215a"),
+        1: ("success", 416, "2c7189dff8d3ee8c"),
     },
     "pen_rotate": {
         0: ("success", 1002, "894e74c56f55551e"),

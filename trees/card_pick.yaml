@@ -13,8 +13,10 @@
 # in both gels, sheared along the finger opposite ways (0.9 mm each in seed 2); backing
 # out so loaded, the top card presses on the next (about 0.2 N, ten times its weight) and
 # drags it out too. So roller B first gives way to the shear it feels, which lets both
-# gels down to under 0.2 mm; then the hand backs out with the one card (its edge rising as
-# it leaves) and lifts it.
+# gels down to under 0.2 mm; then the hand backs out with the one card (its edge rising
+# 4 mm as it leaves) and lifts it. A 6 mm rise pressed the cards left under the top one onto
+# roller A, whose barrel one still touched, and carried them out: one card in 46 of seeds
+# 0-49, against 49 for a rise of 4 mm or of 2 mm and 46 for none.
 version: 1
 main: card_pick
 scene: card_deck
@@ -30,7 +32,7 @@ blackboard:
   peel_timeout_s: 8.0
   unload_admittance_rad_s_n: 0.3         # roller B's give per newton of shear it feels
   unload_s: 0.3
-  withdraw_offset_m: [-0.06, 0.0, 0.006]
+  withdraw_offset_m: [-0.06, 0.0, 0.004]   # back out, rising 4 mm
   lift_offset_m: [0.0, 0.0, 0.03]
 trees:
   card_pick:

@@ -13,7 +13,7 @@ blackboard:
   pinch_force_n: 4.0
   peel_speed_rad_s: -1.5
   peel_s: 0.7
-  withdraw_offset_m: [-0.06, 0.0, 0.006]
+  withdraw_offset_m: [-0.06, 0.0, 0.004]   # as card_pick.yaml backs out
   lift_offset_m: [0.0, 0.0, 0.03]
 trees:
   card_pick_open_loop:
