@@ -8,10 +8,11 @@ trees_folder: ../trees    # the tree files below are in it
 preface: >-
   How each task's failures failed, what the simulator lacks for the paper's open-loop
   failures, the targets and the earlier measurements on the nominal hand:
-  [results_notes.md](results_notes.md). The pen, card, sphere and cable rows ran the
-  perception of 5cef809 (the photometric network fitted on the flat gel too, its reading
-  of an unchanged gel taken off every slope; 1cdf479 and e41d69e run it unchanged); the
-  planar closed-loop rows ran the code before it (their commits above) and are to be run
+  [results_notes.md](results_notes.md). The pen, card, sphere, cable and ellipse rows ran
+  the perception of 5cef809 (the photometric network fitted on the flat gel too, its
+  reading of an unchanged gel taken off every slope; 1cdf479, e41d69e, 3c51313 and 1ddc426
+  run it unchanged; at 1ddc426 card_pick backs out rising 4 mm, not 6); the closed-loop
+  rows of outlines A and B ran the code before it (their commits above) and are to be run
   again. The other open-loop twins read no touch, which that change does not reach.
 tuned_on_seeds: [0, 49]   # tune trees on these; the table gives the others' rate apart
 tasks:
@@ -42,7 +43,7 @@ claims:
     source: "Card picking: sudden changes in the shear force indicate that only one card is left in grasp"
     task: card_pick
     rate_at_least: 0.95
-    note: "seeds 0, 11, 22, 25 and 92 lift two to four cards: on seed 0 the bottom card's edge still rests on roller A after the peel and the withdrawal carries the stack out (withdrawn flat, 0, 22 and 25 pick one card and 2, 27 and 39 do not); on seed 11 the step fires with the second card still in the pinch (docs/simulator.md)"
+    note: "seeds 11 and 92 lift two cards: on seed 11 the step fires with the second card still in the pinch; backing out rising 6 mm instead of 4 pressed the stack left under the top card onto roller A and took it too, on seeds 0, 22 and 25 (docs/simulator.md)"
   - claim: the pen kept rotating at a set speed, robust to external disturbances
     source: "Cylindrical object rotation: the controller is robust even in the presence of external disturbances"
     task: pen_rotate
