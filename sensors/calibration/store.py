@@ -10,11 +10,13 @@ before the sensors load; `load_npz` and `load_json` check the same and return th
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 import zipfile
-from collections.abc import Collection, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -38,11 +40,11 @@ def save_npz(
     path: str | Path, form: FileFormat, arrays: Mapping[str, Any], *, compressed: bool = False
 ) -> Path:
     """Write `arrays` and the format version to the .npz at `path`; returns the path."""
-    path = Path(path)
     writer = np.savez_compressed if compressed else np.savez
-    with path.open("wb") as file:
-        writer(file, **{form.version_key: np.int64(form.version)}, **arrays)
-    return path
+    return _write_whole(
+        Path(path),
+        lambda file: writer(file, **{form.version_key: np.int64(form.version)}, **arrays),
+    )
 
 
 def load_npz(path: str | Path, form: FileFormat) -> dict[str, np.ndarray]:
@@ -58,8 +60,23 @@ def load_npz(path: str | Path, form: FileFormat) -> dict[str, np.ndarray]:
 
 def save_json(path: str | Path, form: FileFormat, values: Mapping[str, Any]) -> Path:
     """Write `values` and the format version as a JSON object; returns the path."""
-    path = Path(path)
-    path.write_text(json.dumps({form.version_key: form.version, **values}, indent=2))
+    text = json.dumps({form.version_key: form.version, **values}, indent=2)
+    return _write_whole(Path(path), lambda file: file.write(text.encode()))
+
+
+def _write_whole(path: Path, write: Callable[[BinaryIO], object]) -> Path:
+    """`write(file)` into a file beside `path`, then renamed onto it: a reader (a trial
+    worker loading the cache while another process calibrates) sees the old file or the
+    new one, never half of one, and a write that fails leaves the old file as it was."""
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(handle, "wb") as file:
+            write(file)
+        os.chmod(temporary, 0o644)  # as an ordinary file, not mkstemp's owner-only
+        os.replace(temporary, path)
+    except BaseException:
+        os.unlink(temporary)
+        raise
     return path
 
 
