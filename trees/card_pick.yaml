@@ -15,8 +15,8 @@
 # drags it out too. So roller B first gives way to the shear it feels, which lets both
 # gels down to under 0.2 mm; then the hand backs out with the one card (its edge rising
 # 4 mm as it leaves) and lifts it. A 6 mm rise pressed the cards left under the top one onto
-# roller A, whose barrel one still touched, and carried them out: one card in 46 of seeds
-# 0-49, against 49 for a rise of 4 mm or of 2 mm and 46 for none.
+# roller A, whose barrel the bottom card still touched, and carried them out: one card in 46
+# of seeds 0-49, against 49 for a rise of 4 mm or of 2 mm and 46 for none.
 version: 1
 main: card_pick
 scene: card_deck
