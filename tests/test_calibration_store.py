@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from trrg_bt.sensors.calibration import store
+from trrg_bt.sensors.calibration.directory import SETTINGS_FILE, write_settings
 from trrg_bt.sensors.calibration.store import FileFormat, load_json, load_npz, save_json, save_npz
 
 FORM = FileFormat("test table", 3, ("table",))
@@ -39,3 +41,19 @@ def test_a_failed_json_write_leaves_the_old_file_whole(tmp_path):
         save_json(path, FORM, {"table": object()})
     assert load_json(path, FORM)["table"] == [1, 2]
     assert [p.name for p in tmp_path.iterdir()] == ["t.json"]
+
+
+def test_the_settings_file_is_replaced_whole_too(tmp_path, monkeypatch):
+    """A settings write that fails once the new text is out (here: at the rename) leaves
+    the old file and nothing beside it."""
+    write_settings(tmp_path, 8.0)
+    old_text = (tmp_path / SETTINGS_FILE).read_text()
+
+    def failing_replace(source, target):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(store.os, "replace", failing_replace)
+    with pytest.raises(OSError, match="disk full"):
+        write_settings(tmp_path, 4.0)
+    assert (tmp_path / SETTINGS_FILE).read_text() == old_text
+    assert [p.name for p in tmp_path.iterdir()] == [SETTINGS_FILE]

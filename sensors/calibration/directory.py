@@ -143,5 +143,7 @@ def _usable(directory: Path, file: _StageFile, backend: str, read: Callable[[Pat
 
 
 def write_settings(directory: Path, px_per_mm: float = UNWARP_PX_PER_MM) -> None:
+    """The unwarped image's scale, written whole like the stages' files (the cache is
+    shared: a process loading it must not read half of this one)."""
     directory.mkdir(parents=True, exist_ok=True)
-    (directory / SETTINGS_FILE).write_text(json.dumps({"px_per_mm": px_per_mm}, indent=2))
+    store.save_text(directory / SETTINGS_FILE, json.dumps({"px_per_mm": px_per_mm}, indent=2))

@@ -60,7 +60,11 @@ def load_npz(path: str | Path, form: FileFormat) -> dict[str, np.ndarray]:
 
 def save_json(path: str | Path, form: FileFormat, values: Mapping[str, Any]) -> Path:
     """Write `values` and the format version as a JSON object; returns the path."""
-    text = json.dumps({form.version_key: form.version, **values}, indent=2)
+    return save_text(path, json.dumps({form.version_key: form.version, **values}, indent=2))
+
+
+def save_text(path: str | Path, text: str) -> Path:
+    """Write `text` (UTF-8) whole, as the other files are; returns the path."""
     return _write_whole(Path(path), lambda file: file.write(text.encode()))
 
 
