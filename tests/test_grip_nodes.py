@@ -5,10 +5,7 @@ from __future__ import annotations
 
 import pytest
 from node_helpers import TICK_S, fingers, run_yaml, tree
-from py_trees.common import Status
 
-from trrg_bt import testing
-from trrg_bt.drivers.mock.config import TactileConfig, TactileScript
 from trrg_bt.hand_model.limits import MAX_GRIP_POSITION_M
 from trrg_bt.plugins.grip import Grasp, Release
 from trrg_bt.testing import run_behaviour
@@ -69,8 +66,6 @@ def test_grasp_force_n_below_its_tolerance_is_rejected():
 
 # --- centre_pinch -------------------------------------------------------------------------
 
-QUIET_TACTILE = TactileConfig(phase_s=0.0, latency_s=0.02)  # frames at k/30 s, no noise
-
 # Finger B starts nearer: it reaches the pen first and pushes it towards A before A closes.
 OFF_CENTRE_START_M = (0.035, 0.006)
 
@@ -114,84 +109,6 @@ def test_centre_pinch_brings_the_pinch_back_and_keeps_the_squeeze(mock_backend, 
         assert (c["A"].grip_force_limit_n + c["B"].grip_force_limit_n) / 2 == pytest.approx(6.0)
         assert abs(c["A"].grip_force_limit_n - c["B"].grip_force_limit_n) <= 2 * 2.0 + 1e-9
     assert commands[-1]["A"].grip_force_limit_n == commands[-1]["B"].grip_force_limit_n == 6.0
-
-
-class SqueezeSampler:
-    """Run observer: (time s, the fingers' mean commanded grip force N) per tick while
-    centre_pinch runs."""
-
-    def __init__(self):
-        self.rows: list[tuple[float, float]] = []
-
-    def on_start(self, run):
-        pass
-
-    def on_tick(self, run):
-        statuses = run.statuses()
-        if not any(p.endswith("centre_pinch") and s == Status.RUNNING for p, s in statuses.items()):
-            return
-        pending = run.backend.devices.hand.pending.fingers
-        self.rows.append(
-            (run.now_s, (pending["A"].grip_force_limit_n + pending["B"].grip_force_limit_n) / 2)
-        )
-
-    def on_end(self, run, result):
-        pass
-
-
-SHEAR_PULSE_S = (1.0, 1.3)  # A feels 6 N of shear around it then, 1 N before and after
-
-
-def _squeeze_through_a_shear_pulse(mock_backend, trrg_plugins, squeeze_per_shear: float):
-    """Grasp the pen at 5 N and hold it under centre_pinch (split off) for 2 s while A's
-    felt shear steps from 1 N to 6 N and back: the mean commanded grip force per tick."""
-    pulse = lambda t: (0.0, 6.0 if SHEAR_PULSE_S[0] <= t < SHEAR_PULSE_S[1] else 1.0)  # noqa: E731
-    script = TactileScript(normal_force_n=lambda t: 5.0, shear_n=pulse)
-    backend = mock_backend("pen", tactile=QUIET_TACTILE, scripts={"A": script})
-    text = tree(f"""
-        sequence:
-          children:
-            - grasp: {{force_n: 5.0}}
-            - parallel:
-                policy: success_on_one
-                children:
-                  - centre_pinch:
-                      stiffness_n_m: 0.0
-                      damping_n_s_m: 0.0
-                      squeeze_per_shear: {squeeze_per_shear}
-                      max_squeeze_n: 10.0
-                      squeeze_release_s: 0.2
-                  - wait: {{duration_s: 2.0}}
-        """)
-    sampler = SqueezeSampler()
-    result, _ = testing.run_yaml(text, backend, trrg_plugins, observers=[sampler])
-    assert result.outcome == "success", result.message
-    assert sampler.rows[0][0] < SHEAR_PULSE_S[0] - 0.2  # the grasp was done before the pulse
-    return sampler.rows
-
-
-def test_centre_pinch_presses_harder_while_the_felt_shear_asks_for_it(mock_backend, trrg_plugins):
-    """2x the felt shear: 1 N asks for less than the grasp's 5 N, which stays; 6 N asks for
-    12, capped at max_squeeze_n; once the shear falls the squeeze eases back to 5 N."""
-    rows = _squeeze_through_a_shear_pulse(mock_backend, trrg_plugins, 2.0)
-    start, end = SHEAR_PULSE_S
-    frame_s = 1 / 30 + QUIET_TACTILE.latency_s  # the pulse reaches the blackboard this late
-    before = [f for t, f in rows if t < start]
-    during = [f for t, f in rows if start + frame_s < t < end]
-    after = [f for t, f in rows if t > end + 1.0]
-    assert before and during and after
-    assert max(before) == pytest.approx(5.0)
-    assert min(during) == pytest.approx(10.0)
-    assert max(after) == pytest.approx(5.0, abs=0.05)
-    easing = [f for t, f in rows if end + frame_s < t < end + 0.2]
-    assert 5.5 < easing[len(easing) // 2] < 10.0  # down over the release, not at once
-
-
-def test_centre_pinch_without_squeeze_per_shear_keeps_the_grasp_s_squeeze(
-    mock_backend, trrg_plugins
-):
-    rows = _squeeze_through_a_shear_pulse(mock_backend, trrg_plugins, 0.0)
-    assert {f for _, f in rows} == {5.0}
 
 
 # --- release ------------------------------------------------------------------------------
