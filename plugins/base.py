@@ -11,7 +11,7 @@ from py_trees.common import Status
 
 from trrg_bt.hal.arm import ArmState
 from trrg_bt.hal.hand import HandState
-from trrg_bt.hal.tactile_frame import TactileFrame, tactile_key
+from trrg_bt.hal.tactile_frame import TactileFrame
 from trrg_bt.hand_model.limits import FINGERS
 from trrg_bt.tree.blackboard import ARM_STATE_KEY, HAND_STATE_KEY
 from trrg_bt.tree.node import Action, Port
@@ -29,12 +29,6 @@ ARM_STATE = Port(
     "arm_state", "TCP pose and motion of the arm (ArmState), every tick", ARM_STATE_KEY
 )
 TACTILE = Port("tactile", "latest TactileFrame of the finger's roller", "/tactile/{finger}")
-TACTILE_PORTS = {  # for nodes that read both rollers' tactile sensors
-    finger: Port(
-        f"tactile_{finger}", f"latest TactileFrame of finger {finger}", tactile_key(finger)
-    )
-    for finger in FINGERS
-}
 
 
 class MissingInputError(RuntimeError):

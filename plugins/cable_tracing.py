@@ -31,16 +31,10 @@ from trrg_bt.hand_model.contact_kinematics import FingerContact, ObjectTwist, su
 from trrg_bt.hand_model.limits import FINGERS
 from trrg_bt.hand_model.rotations import rotation_matrix
 from trrg_bt.lazy_import import lazy_module
-from trrg_bt.plugins.base import (
-    ARM_STATE,
-    HAND_STATE,
-    TACTILE_PORTS,
-    arm_state,
-    hand_state,
-    run_ends,
-)
+from trrg_bt.plugins.base import ARM_STATE, HAND_STATE, arm_state, hand_state, run_ends
 from trrg_bt.plugins.controllers import CENTRING_LOOP, CONTACT_KINEMATICS, CentringLoop
 from trrg_bt.plugins.object_motion import (
+    TACTILE_PORTS,
     ObjectMotion,
     base_joint_half_width_m,
     contact_offset_m,

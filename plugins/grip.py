@@ -7,7 +7,6 @@ latched when a node ends, so a grasp keeps holding after `grasp` has succeeded.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from py_trees.common import Status
@@ -22,11 +21,9 @@ from trrg_bt.hand_model.limits import (
 from trrg_bt.plugins.base import (
     FINGER_CHOICES,
     HAND_STATE,
-    TACTILE_PORTS,
     TimedAction,
     finger_label,
     finger_names,
-    fresh_contact,
     hand_state,
 )
 from trrg_bt.tree.params import ParamValueError, param
@@ -201,28 +198,8 @@ class CentrePinch(TimedAction):
             range=(0.0, 1000.0),
         )
 
-        squeeze_per_shear: float = param(
-            "from touch: raise the squeeze to this many times the larger shear the rollers"
-            " feel (a contact slips once its shear passes friction times its normal force, so"
-            " a grasp loaded along its surfaces must press harder; 0: the squeeze held)",
-            0.0,
-            range=(0.0, 10.0),
-        )
-        max_squeeze_n: float = param(
-            "with squeeze_per_shear: the most the felt shear raises the squeeze to",
-            10.0,
-            range=(0.0, MAX_GRIP_FORCE_N),
-        )
-        squeeze_release_s: float = param(
-            "with squeeze_per_shear: a raised squeeze follows a falling shear back down with"
-            " this time constant (it follows a rising one at once)",
-            0.5,
-            range=(0.0, 10.0),
-        )
-
-    inputs = (HAND_STATE, TACTILE_PORTS["A"], TACTILE_PORTS["B"])
-    squeeze_n: float  # what the grasp set, or force_n
-    shear_squeeze_n: float  # what the felt shear asks for
+    inputs = (HAND_STATE,)
+    squeeze_n: float
     last_centre_m: float | None
     centre_velocity_m_s: float
 
@@ -231,7 +208,6 @@ class CentrePinch(TimedAction):
         p = self.params
         limits = [finger.command.grip_force_limit_n for finger in self.ctx.hand.fingers.values()]
         self.squeeze_n = p.force_n if p.force_n is not None else sum(limits) / len(limits)
-        self.shear_squeeze_n = 0.0
         self.last_centre_m = None
         self.centre_velocity_m_s = 0.0
 
@@ -247,32 +223,16 @@ class CentrePinch(TimedAction):
             share = period_s / (PINCH_VELOCITY_FILTER_S + period_s)
             self.centre_velocity_m_s += share * (velocity - self.centre_velocity_m_s)
         self.last_centre_m = centre_m
-        self.feel_shear(period_s)
-        squeeze_n = max(self.squeeze_n, min(self.shear_squeeze_n, p.max_squeeze_n))
-        most_n = min(p.max_split_n, squeeze_n / 2)  # the near finger keeps pressing
+        most_n = min(p.max_split_n, self.squeeze_n / 2)  # the near finger keeps pressing
         push_n = p.stiffness_n_m * centre_m + p.damping_n_s_m * self.centre_velocity_m_s
         split_n = min(max(push_n, -most_n), most_n)
-        self._press({first: squeeze_n + split_n, second: squeeze_n - split_n})
+        self._press({first: self.squeeze_n + split_n, second: self.squeeze_n - split_n})
         self.feedback_message = (
             f"pinch centre {centre_m * 1000:+.1f} mm towards {first if centre_m >= 0 else second},"
-            f" pressing {first} {squeeze_n + split_n:.1f} N, {second}"
-            f" {squeeze_n - split_n:.1f} N"
+            f" pressing {first} {self.squeeze_n + split_n:.1f} N, {second}"
+            f" {self.squeeze_n - split_n:.1f} N"
         )
         return Status.RUNNING
-
-    def feel_shear(self, period_s: float) -> None:
-        """The squeeze the larger felt shear asks for: up at once, down over the release."""
-        p = self.params
-        if p.squeeze_per_shear == 0.0:
-            return
-        frames = [self.read(port.name) for port in TACTILE_PORTS.values()]
-        shears_n = [math.hypot(*f.shear_n) for f in frames if fresh_contact(f)]
-        wanted_n = p.squeeze_per_shear * max(shears_n, default=0.0)
-        if wanted_n >= self.shear_squeeze_n:
-            self.shear_squeeze_n = wanted_n
-        else:
-            share = period_s / (p.squeeze_release_s + period_s)
-            self.shear_squeeze_n += share * (wanted_n - self.shear_squeeze_n)
 
     def terminate(self, new_status: Status) -> None:
         # Leave an even squeeze latched for whatever comes next, or the safe stop's held grip.

@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 from py_trees.common import Status
 
 from trrg_bt.hal.hand import HandState
-from trrg_bt.hal.tactile_frame import TactileFrame
+from trrg_bt.hal.tactile_frame import TactileFrame, tactile_key
 from trrg_bt.hand_model.contact_kinematics import (
     FingerContact,
     FingerTargets,
@@ -36,14 +36,7 @@ from trrg_bt.hand_model.contact_kinematics import (
 )
 from trrg_bt.hand_model.limits import FINGERS, PIVOT_LIMIT_RAD
 from trrg_bt.lazy_import import lazy_module
-from trrg_bt.plugins.base import (
-    HAND_STATE,
-    TACTILE_PORTS,
-    TimedAction,
-    fresh_contact,
-    hand_state,
-    run_ends,
-)
+from trrg_bt.plugins.base import HAND_STATE, TimedAction, fresh_contact, hand_state, run_ends
 from trrg_bt.plugins.controllers import (
     CENTRING_LOOP,
     CONTACT_KINEMATICS,
@@ -56,6 +49,12 @@ from trrg_bt.tree.params import ParamValueError, param
 
 np = lazy_module("numpy")
 
+TACTILE_PORTS = {
+    finger: Port(
+        f"tactile_{finger}", f"latest TactileFrame of finger {finger}", tactile_key(finger)
+    )
+    for finger in FINGERS
+}
 CENTRE_CHOICES = ("both", "around", "along")
 ROTATION_FROM_CHOICES = ("rigid", "touch")
 TOUCH_ROTATION_FILTER_S = 0.3  # low-pass on the rotation felt from the contacts' motion

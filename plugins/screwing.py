@@ -17,10 +17,11 @@ from trrg_bt.hand_model.contact_kinematics import FingerContact, ObjectTwist
 from trrg_bt.hand_model.limits import FINGERS
 from trrg_bt.hand_model.trajectory import PlanePath, WaypointPath
 from trrg_bt.lazy_import import lazy_module
-from trrg_bt.plugins.base import HAND_STATE, TACTILE_PORTS, hand_state
+from trrg_bt.plugins.base import HAND_STATE, hand_state
 from trrg_bt.plugins.object_motion import (
     RATE_SCALE_RANGE,
     ROTATION_FROM_CHOICES,
+    TACTILE_PORTS,
     FeltRotation,
     ObjectMotion,
     base_joint_half_width_m,

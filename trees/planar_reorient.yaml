@@ -8,8 +8,7 @@
 # the disc back along the fingers and along the rollers as they drift, and the half-width
 # (from the base joints and the indentation) sets the roller speed for the rate. The
 # fingers opening and closing with the width push the disc along the grasp axis too;
-# centre_pinch splits the squeeze to keep it on the hand's mid-plane, and presses harder
-# while the rollers feel the disc pull hard along their surfaces.
+# centre_pinch splits the squeeze to keep it on the hand's mid-plane.
 version: 1
 main: planar_reorient
 scene: planar_ellipse
@@ -30,10 +29,6 @@ blackboard:
   spin_rotation_from: rigid
   pinch_stiffness_n_m: 300.0     # grip force split per metre the disc is off the mid-plane
   pinch_damping_n_s_m: 30.0      # ... and per metre per second it moves along the grasp axis
-  # Pressing harder as the felt shear grows: as the ellipse widens again after its narrowest
-  # phase, the contacts carry 3-5 N of shear along the fingers on a 4-5 N grip and slip
-  # (docs/results_notes.md). At 2x the larger shear the squeeze tops 5 N only then.
-  pinch_squeeze_per_shear: 2.0
 trees:
   planar_reorient:
     sequence:
@@ -43,10 +38,7 @@ trees:
         - parallel:
             policy: success_on_one
             children:
-              - centre_pinch:
-                  stiffness_n_m: "{pinch_stiffness_n_m}"
-                  damping_n_s_m: "{pinch_damping_n_s_m}"
-                  squeeze_per_shear: "{pinch_squeeze_per_shear}"
+              - centre_pinch: {stiffness_n_m: "{pinch_stiffness_n_m}", damping_n_s_m: "{pinch_damping_n_s_m}"}
               - hold_contact_centred:
                   name: spin
                   rotation_rad_s: "{spin_rad_s}"
