@@ -15,7 +15,11 @@ scene: planar_ellipse
 scorer: planar_reorient
 description: keep a planar object of unknown outline spinning about a horizontal axis by touch
 blackboard:
-  grip_force_n: 5.0
+  # 6 N, not 5: as the ellipse widens again after its narrowest phase the fingers open
+  # 5 mm in 0.2 s, the contacts' force sags below the servos' and they slip
+  # (docs/results_notes.md). Pressing harder in proportion to the felt shear ran away: the
+  # shear there is the rollers' own, and grows with the squeeze.
+  grip_force_n: 6.0
   lift_offset_m: [0.0, 0.0, 0.02]
   spin_rad_s: [0.0, 3.0, 0.0]   # about the rollers' axes
   spin_duration_s: 9.0          # 27 rad: over 4 turns

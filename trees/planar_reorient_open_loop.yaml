@@ -6,7 +6,7 @@ scene: planar_ellipse
 scorer: planar_reorient
 description: planar_reorient.yaml with tactile feedback off (the open-loop twin)
 blackboard:
-  grip_force_n: 5.0
+  grip_force_n: 6.0             # as planar_reorient.yaml
   lift_offset_m: [0.0, 0.0, 0.02]
   spin_rad_s: [0.0, 3.0, 0.0]
   spin_duration_s: 9.0
