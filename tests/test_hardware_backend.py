@@ -208,6 +208,19 @@ class Watch:
         assert self.injected_at is not None and len(self.stopped_at) == 2, (self, "no stop")
         return max(self.stopped_at[f] for f in fingers) - self.injected_at
 
+    def _stopped_at(self, finger: str, by_watchdog: bool) -> float:
+        """When the roller seen still now stopped: when its board took the command to stop,
+        if one came after the fault (this thread may see it only once the run's thread
+        lets go of the GIL, which ur_rtde's destructors hold for 0.5 s each while the
+        backend closes), else now."""
+        seen_at = time.perf_counter()
+        commanded_at = self.rig.boards[finger].board.motors[ROLLER].stop_commanded_at_s
+        if by_watchdog or commanded_at is None:
+            return seen_at
+        stopped_at = seen_at - (time.monotonic() - commanded_at)
+        assert self.injected_at is not None
+        return stopped_at if stopped_at >= self.injected_at else seen_at
+
     def _roller(self, finger: str):
         state = self.rig.boards[finger].state()
         return state.motors[ROLLER], state.flags
@@ -229,8 +242,9 @@ class Watch:
                 for finger in FINGERS:
                     roller, flags = self._roller(finger)
                     if finger not in self.stopped_at and roller.velocity_rad_s == 0.0:
-                        self.stopped_at[finger] = time.perf_counter()
-                        self.by_watchdog[finger] = bool(flags & BoardFlag.WATCHDOG_TRIPPED)
+                        by_watchdog = bool(flags & BoardFlag.WATCHDOG_TRIPPED)
+                        self.stopped_at[finger] = self._stopped_at(finger, by_watchdog)
+                        self.by_watchdog[finger] = by_watchdog
                 time.sleep(0.0005)
         except BaseException as error:  # raised in the test by join()
             self.error = error

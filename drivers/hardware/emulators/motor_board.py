@@ -75,6 +75,10 @@ class EmulatedMotor:
     target: MotorTarget = field(default_factory=MotorTarget)
     position_rad: float = 0.0
     velocity_rad_s: float = 0.0
+    # When a target of no speed last replaced a moving one (time.monotonic): the motor stops
+    # then, so a test can time a commanded stop that it can only look at later (another
+    # thread of its process holding the GIL).
+    stop_commanded_at_s: float | None = None
 
     def hold(self) -> None:
         """Velocity 0, position held where the shaft is."""
@@ -226,6 +230,8 @@ class EmulatedBoard:
         if self.watchdog_tripped:
             return
         for motor, target in zip(self.motors, targets, strict=True):
+            if target.velocity_rad_s == 0.0 and motor.target.velocity_rad_s != 0.0:
+                motor.stop_commanded_at_s = now_s
             motor.set_target(target)
 
     def _clear_errors(self, now_s: float) -> None:
