@@ -10,9 +10,10 @@ preface: >-
   failures, the targets and the earlier measurements on the nominal hand:
   [results_notes.md](results_notes.md). Every closed-loop row and the contact-only cable
   twin ran the perception of 5cef809 (the photometric network fitted on the flat gel too,
-  its reading of an unchanged gel taken off every slope; 1cdf479, e41d69e, 3c51313 and
-  1ddc426 run it unchanged; at 1ddc426 card_pick backs out rising 4 mm, not 6). The other
-  open-loop twins read no touch, which that change does not reach.
+  its reading of an unchanged gel taken off every slope; 1cdf479, e41d69e, 3c51313,
+  1ddc426 and beffdd3 run it unchanged; at 1ddc426 card_pick backs out rising 4 mm, not 6;
+  at beffdd3 planar_reorient and its twin grasp with 6 N, not 5, and both ran again). The
+  other open-loop twins read no touch, which that change does not reach.
 tuned_on_seeds: [0, 49]   # tune trees on these; the table gives the others' rate apart
 tasks:
   - task: card_pick
@@ -57,7 +58,7 @@ claims:
     source: "Planar object reorientation: the control method can adapt to complex and unknown 2D geometries"
     task: planar_reorient
     rate_at_least: 0.95
-    note: "pooled over the three outlines; the ellipse alone is held in 93 of 100, slipping as its width grows again after its narrowest phase, with the gels' shear along the fingers at 0.9 mm (docs/results_notes.md)"
+    note: "pooled over the three outlines, grasped with 6 N; at 5 N the ellipse alone was held in 93 of 100, slipping as its width grew again after its narrowest phase (docs/results_notes.md)"
   - claim: without feedback the pen is dropped shortly after the start
     source: "also run in open-loop without the sensor feedback, and the grasped objects were dropped shortly after the experiment began"
     task: pen_rotate
